@@ -8,11 +8,12 @@ only after Newton has converged; a failed step leaves the state as it was.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Optional
 
 import numpy as np
-from numba import njit
 
 from . import joints
 from .assembly import BandedAssembler, assemble_system, build_dof_map
@@ -20,15 +21,13 @@ from .contact import ContactResult, NormalLaw
 from .design import Design, load_design
 from .errors import ConvergenceError, DesignError
 from .friction import MODEL_CODES
-from .friction import commit as friction_commit
 from .geometry import build_mesh
-from .solver import (CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, BandedLU,
-                     GeneralizedAlpha, newmark_predict, newton_solve)
+from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, BandedLU, GeneralizedAlpha
+from .step_kernel import (N_SCALAR, OUTPUT_NAMES, advance, beam_outputs, commit_history,
+                          support_outputs)
 from .stress import StressRecovery
 
-SCALAR_OUTPUTS = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
-                  "shackle_travel", "stress_max", "stress_max_leaf", "stress_max_position",
-                  "energy_dissipated", "stiffness")
+SCALAR_OUTPUTS = OUTPUT_NAMES + ("stiffness",)
 UNITS = {"Fz": "N", "Fx": "N", "My": "N_m", "front_eye_Fx": "N", "front_eye_Fz": "N",
          "rear_eye_Fx": "N", "rear_eye_Fz": "N", "shackle_travel": "m", "stress_max": "Pa",
          "stress_max_leaf": "1", "stress_max_position": "m", "energy_dissipated": "J",
@@ -51,18 +50,8 @@ class _NotConverged(Exception):
     pass
 
 
-@njit(cache=True)
-def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
-    """Wind-up moment My (N·m, counter-clockwise in x–z) about the seat point from the
-    end forces of the clamp-edge elements at their clamp nodes (X0, dofs: (n_half, ...))."""
-    sx, sz = seat0[0] + u[ix], seat0[1] + u[iz]
-    M = 0.0
-    for k in range(clamp_elems.shape[0]):
-        e = clamp_elems[k]
-        rx = X0[k, 0] + u[dofs[k, 0]] - sx
-        rz = X0[k, 1] + u[dofs[k, 1]] - sz
-        M += f_e[e, 2] + rx * f_e[e, 1] - rz * f_e[e, 0]
-    return M
+NEWTON_FAILURES = {NOT_CONVERGED: f"no convergence in {MAX_NEWTON} iterations",
+                   SINGULAR: "singular Jacobian", NON_FINITE: "non-finite residual"}
 
 
 class Outputs(dict):
@@ -217,14 +206,20 @@ class LeafSpring:
             np.add.at(mass, nd[:mesh.n_node, j], m)
         self._mass = mass[:n_u]
         self.stress = StressRecovery(self.design, mesh)
-        # My: clamp-edge element ends
-        self._clamp_elems = np.array([elems[0] for elems in mesh.half_elems])
-        self._clamp_X0 = mesh.X0[mesh.conn[self._clamp_elems, 0]]
-        self._clamp_dofs = self.dofs.node_dofs[mesh.conn[self._clamp_elems, 0]]
         lowest = len(d.leaves) - 1
         self._seat_point0 = np.array([0.0, mesh.X0[mesh.clamp_nodes[2 * lowest], 1]
                                       - 0.5 * d.leaves[lowest].thickness_centre])
-        self._contact_cache = {}
+        # outputs: support DOFs, My from the clamp-edge element ends, stresses
+        clamp_elems = np.array([elems[0] for elems in mesh.half_elems])
+        clamp_nodes = mesh.conn[clamp_elems, 0]
+        self._output_spec = (self._support_index, (clamp_elems, mesh.X0[clamp_nodes],
+                                                   self.dofs.node_dofs[clamp_nodes], self._seat_point0),
+                             self.stress.stations, self.stress.gauge_data)
+        ga = self.integrator
+        self._control = {qs: (self._mass, ga.alpha_m, ga.alpha_f, ga.beta, ga.gamma,
+                              RTOL_STATIC if qs else RTOL_DYNAMIC, FORCE_FLOOR, MAX_NEWTON,
+                              CONTRACTION, MIN_STEP_LENGTH,
+                              SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC) for qs in (False, True)}
         self._no_factors = (np.zeros((self.dofs.n_unknown, self.asm.ldab)),
                             np.zeros(self.dofs.n_unknown, dtype=np.int32))
         self._contact_side = mesh.contact_side.astype(float)
@@ -242,6 +237,7 @@ class LeafSpring:
 
     # ------------------------------------------------------------------ parameters
     def _set_laws(self):
+        self._systems = {}              # compiled systems by master elements (``_system``)
         d = self.design
         c = d.contact
         self._law = NormalLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp)
@@ -342,14 +338,20 @@ class LeafSpring:
         """(n_node, 3) nodal (ux, uz, θ) from the DOF vector (fixed DOFs are zero)."""
         return u[self.dofs.node_dofs[:self.mesh.n_node]]
 
-    def _contact_arrays(self, state):
-        """Free positions, offsets, DOFs and segment data of the current master elements
-        (cached: they change only when a contact moves to another segment)."""
+    def _system(self, state) -> tuple:
+        """The compiled system (``step_kernel.advance``) for the master elements of
+        ``state`` (cached: they change only when a contact moves to another segment)."""
         key = state.contact_elem.tobytes()
-        cached = self._contact_cache.get(key)
-        if cached is None:
-            cached = self._contact_cache[key] = self._build_contact_arrays(state.contact_elem)
-        return cached
+        system = self._systems.get(key)
+        if system is None:
+            X0c, offc, dofs_c, arc0, len0 = self._build_contact_arrays(state.contact_elem)
+            system = self._systems[key] = (
+                self._beta_d, self._beam_sys, self._link_sys,
+                (X0c, offc, dofs_c, arc0, len0, self._contact_side), self._cparams,
+                (self._mu_s, self._mu_d), self._friction_code, self._slider_sys, self._smu,
+                self.dofs.n_unknown, self.asm.kl, self.asm.ku, self.asm.n_known,
+                self._cand_lo, self._cand_hi)
+        return system
 
     def _build_contact_arrays(self, elem):
         m = self.mesh
@@ -361,106 +363,48 @@ class LeafSpring:
         dofs = self.dofs.node_dofs[nodes].reshape(len(s), 9)
         return X0, off, dofs, m.fibre_arc0[elem], m.fibre_len0[elem]
 
+    @staticmethod
+    def _history(state) -> tuple:
+        """The friction history of ``state`` as the compiled kernels take it."""
+        return (state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
+                np.array([state.slider_f, state.slider_S, float(state.slider_stick)]))
+
     def _system_args(self, state):
-        """The compiled system's inputs for the friction history of ``state``."""
-        X0c, offc, dofs_c, arc0, len0 = self._contact_arrays(state)
-        contact = (X0c, offc, dofs_c, arc0, len0, self._contact_side)
+        """``assembly.assemble_system``'s inputs after (u, v, dt, c_factor) for the
+        friction history of ``state``."""
+        (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk,
+         _, _) = self._system(state)
         cstate = (state.contact_f, state.contact_S, state.contact_stick)
         sstate = np.array([state.slider_f, state.slider_S, float(state.slider_stick)])
-        return (self._beta_d, self._beam_sys, self._link_sys, contact, cstate, self._cparams,
-                (self._mu_s, self._mu_d), self._friction_code, self._slider_sys, sstate,
-                self._smu, self.dofs.n_unknown, self.asm.kl, self.asm.ku, self.asm.n_known)
+        return (beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
+                n, kl, ku, nk)
 
     def _ev_dict(self, ev):
-        """The evaluation tuple of the compiled system as a dict of named results."""
+        """The evaluation tuple of the compiled system as a dict of named results (the
+        tuple itself under "raw")."""
         (R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
          s_ft, s_S, s_stick, s_N) = ev
         contact = ContactResult(f=None, K=None, C=None, gap=gap, F_n=Fn, S=S, f_t=ft,
                                 stick=stick, xi=xi)
         slider = None if self.shackle else (s_ft, s_S, s_stick, s_N)
         return dict(R=R, band=band.T, K_uk=K_uk, K_ku=K_ku, K_kk=K_kk, local=local,
-                    length=length, contact=contact, slider=slider, f_e=f_e)
+                    length=length, contact=contact, slider=slider, f_e=f_e, raw=ev)
 
     def _evaluate(self, u, v, state, dt, damping_factor=0.0):
         """Internal forces and tangents at u, v with the friction history of ``state``."""
         return self._ev_dict(assemble_system(u, v, dt, damping_factor, *self._system_args(state)))
 
-    def _known_values(self, z, x):
-        """Values of the known DOFs: seat z (and x if prescribed); supports zero."""
-        uk = np.zeros(self.dofs.n_all - self.dofs.n_unknown)
-        n = self.dofs.n_unknown
-        uk[self.dofs.seat_z - n] = z
-        if self.seat_x_prescribed:
-            uk[self.dofs.seat_x - n] = x
-        return uk
-
-    def _predict(self, state, h, z_end, x_end, quasi_static):
-        """Predictor of a step: u, v, a (n_all,) with the known DOFs at the step's end.
-        Quasi-statically the secant du/dz of the last step; in dynamics constant-velocity
-        extrapolation, corrected by how far the seat leaves its own (the stiff leaf stack
-        follows the seat quasi-statically; the stiff contact and joint modes make the last
-        acceleration a poor predictor)."""
-        n = self.dofs.n_unknown
-        ga = self.integrator
-        u0, v0, a0 = state.u, state.v, state.a
-        uk1 = self._known_values(z_end, x_end)
-        u = u0.copy()
-        v = np.zeros_like(u0)
-        a = np.zeros_like(u0)
-        u[n:] = uk1
-        iz = self.dofs.seat_z
-        if quasi_static:
-            u[:n] = u0[:n] + state.dudz * (z_end - u0[iz])
-        else:
-            v[n:] = (uk1 - u0[n:]) / h
-            newmark_predict(u, v, a, u0, v0, a0, state.dudz, uk1[iz - n] - u0[iz] - h * v0[iz],
-                            h, ga.beta, ga.gamma, n)
-        return u, v, a
-
-    def _newton(self, state, h, z_end, x_end, quasi_static):
-        """One step from ``state`` to the prescribed seat position (modified Newton: the
-        factorised Jacobian is kept across iterations and steps and renewed when the
-        residual stops contracting fast). Returns u, v, a, the evaluation and the
-        Jacobian used. Raises _NotConverged."""
-        ga = self.integrator
-        u0, v0, a0 = state.u, state.v, state.a
-        u, v, a = self._predict(state, h, z_end, x_end, quasi_static)
-        rtol = RTOL_STATIC if quasi_static else RTOL_DYNAMIC
-        key = (True, 0.0) if quasi_static else (False, h)
-        have_lu = state.jacobian is not None and state.jacobian_key == key
-        if have_lu:
-            lu, piv = state.jacobian            # read only: a renewal allocates new factors
-        else:
-            lu, piv = self._no_factors
-        status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
-            u, v, a, u0, v0, a0, state.f0, self._mass, h, quasi_static, ga.alpha_m, ga.alpha_f,
-            ga.beta, ga.gamma, rtol, FORCE_FLOOR, MAX_NEWTON, CONTRACTION, MIN_STEP_LENGTH,
-            lu, piv, have_lu, *self._system_args(state))
-        if status != CONVERGED:
-            reason = {NOT_CONVERGED: f"no convergence in {MAX_NEWTON} iterations",
-                      SINGULAR: "singular Jacobian", NON_FINITE: "non-finite residual"}[status]
-            raise _NotConverged(f"{reason} (residual {norm:.3g} N, tolerance {rtol * scale:.3g} N)")
-        return u, v, a, self._ev_dict(ev), (lu, piv) if have_lu else None, key
-
     def _commit(self, state, ev):
-        """Friction history and dissipated energy of the converged step into ``state``
-        (which holds the previous step's history on entry)."""
-        fr = self.design.friction
+        """Friction history and dissipated energy of the converged evaluation ``ev`` into
+        ``state`` (which holds the previous step's history on entry)."""
         c = ev["contact"]
-        state.contact_f, state.contact_stick, state.contact_S, work = friction_commit(
-            self._friction_code, fr.stick_stiffness, state.contact_f, state.contact_S,
-            c.F_n, c.f_t, c.stick, c.S)
-        # a contact that slid off its master segment moves to the neighbour
-        step = np.where(c.xi < 0.0, -1, np.where(c.xi > 1.0, 1, 0))
-        state.contact_elem = np.clip(state.contact_elem + step, self._cand_lo, self._cand_hi)
-        if ev["slider"] is not None:
-            f_t, S, stick, N = ev["slider"]
-            f, st, S_new, w = friction_commit(
-                self._friction_code, fr.stick_stiffness, np.array([state.slider_f]),
-                np.array([state.slider_S]), np.array([N]), np.array([f_t]), np.array([stick]),
-                np.array([S]))
-            state.slider_f, state.slider_stick, state.slider_S = float(f[0]), bool(st[0]), float(S_new[0])
-            work += w
+        s_ft, s_S, s_stick, s_N = ev["slider"] if ev["slider"] is not None else (0.0, 0.0, True, 0.0)
+        f, S, stick, elem, slider, work = commit_history(
+            c.F_n, c.f_t, c.stick, c.S, c.xi, s_ft, s_S, s_stick, s_N, self._history(state),
+            self._friction_code, self.design.friction.stick_stiffness, self._cand_lo, self._cand_hi)
+        state.contact_f, state.contact_S, state.contact_stick, state.contact_elem = f, S, stick, elem
+        state.slider_f, state.slider_S, state.slider_stick = (float(slider[0]), float(slider[1]),
+                                                              bool(slider[2] > 0.5))
         state.energy += work
 
     def _keep_tangent(self, state, before, h):
@@ -483,57 +427,58 @@ class LeafSpring:
                             if lu.ok else float("nan"))
         return st.stiffness
 
-    def _outputs(self, state, ev) -> dict:
-        dofs, u = self.dofs, state.u
-        My = seat_moment(ev["f_e"], self._clamp_elems, self._clamp_X0, self._clamp_dofs, u,
-                         self._seat_point0, dofs.seat_x, dofs.seat_z)
-        smax, sleaf, spos, per_leaf, gauges = self.stress.summary(ev["local"], ev["length"])
-        return {**self._support_outputs(state, ev), "My": My,
-                "stress_max": float(smax), "stress_max_leaf": float(sleaf),
-                "stress_max_position": float(spos), "stress_leaf": per_leaf, "gauge": gauges}
+    @cached_property
+    def _support_index(self) -> np.ndarray:
+        """The support DOFs of ``step_kernel.support_outputs``."""
+        d = self.dofs
+        pivot = d.node_dofs[self.mesh.n_node] if self.shackle else (-1, -1)
+        return np.array([d.seat_z, d.seat_x, self.seat_x_prescribed, *d.front_eye, *d.rear_eye,
+                         *pivot[:2]], dtype=np.int64)
 
-    def _support_outputs(self, state, ev) -> dict:
-        """Seat force, frame loads at the eyes, shackle travel and friction work: the
-        outputs that do not depend on how the leaves are modelled (both fidelities)."""
-        dofs, R, u = self.dofs, ev["R"], state.u
-        rx, rz = dofs.rear_eye
-        if self.shackle:
-            piv = dofs.node_dofs[self.mesh.n_node]
-            rear = (-R[piv[0]], -R[piv[1]])
-        else:
-            f_t, _, _, N = ev["slider"]
-            rear = (f_t if N > 0 else 0.0, joints.SLIDER_PENALTY * u[rz])
-        fx, fz = dofs.front_eye
-        return {
-            "Fz": float(R[dofs.seat_z]),
-            "Fx": float(R[dofs.seat_x]) if self.seat_x_prescribed else 0.0,
-            "front_eye_Fx": float(-R[fx]), "front_eye_Fz": float(-R[fz]),
-            "rear_eye_Fx": float(rear[0]), "rear_eye_Fz": float(rear[1]),
-            "shackle_travel": float(u[rx]),
-            "energy_dissipated": float(state.energy),
-        }
+    def _named(self, out) -> dict:
+        """The outputs vector of ``step_kernel`` as a dict (arrays for the per-leaf maxima
+        and the gauges)."""
+        named = dict(zip(OUTPUT_NAMES, out[:N_SCALAR].tolist()))
+        named["stress_leaf"] = out[N_SCALAR:N_SCALAR + self.n_leaves]
+        named["gauge"] = out[N_SCALAR + self.n_leaves:]
+        return named
+
+    def _output_size(self) -> int:
+        return N_SCALAR + self.n_leaves + self.n_gauges
+
+    def _outputs(self, state, ev) -> dict:
+        out = np.zeros(self._output_size())
+        beam_outputs(ev["raw"], state.u, state.energy, self._output_spec, out)
+        return self._named(out)
+
+    def _support_outputs(self, state, ev, out) -> None:
+        """Seat force, frame loads at the eyes, shackle travel and friction work into the
+        outputs vector ``out`` (what does not depend on how the leaves are modelled)."""
+        s_ft, _, _, s_N = ev["slider"] if ev["slider"] is not None else (0.0, 0.0, True, 0.0)
+        support_outputs(ev["R"], state.u, self._support_index, s_ft, s_N, state.energy, out)
 
     # ------------------------------------------------------------------ stepping
     def _try_step(self, state, h, z_end, x_end, quasi_static):
-        u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)
-        new = copy.copy(state)
-        n = self.dofs.n_unknown
-        dz = z_end - self._z_of(state)
-        if abs(dz) > (SECANT_MIN_DZ if quasi_static else SECANT_MIN_DZ_DYNAMIC):
-            new.dudz = (u[:n] - state.u[:n]) / dz        # secant predictor for the next step
-        new.u, new.t = u, state.t + h
-        if quasi_static:
-            new.v = np.zeros_like(u)
-            new.a = np.zeros_like(u)
-        else:
-            new.v, new.a = v, a
-        new.f0 = ev["R"]
-        new.jacobian, new.jacobian_key = lu, key
-        self._commit(new, ev)
-        self._keep_tangent(new, state, h)
-        new.outputs = self._outputs(new, ev)
-        new.field_forces = (ev["local"], ev["length"])
-        return new
+        """One step in the compiled kernel; the new State. Raises _NotConverged."""
+        key = (True, 0.0) if quasi_static else (False, h)
+        have_lu = state.jacobian is not None and state.jacobian_key == key
+        lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
+        (status, _, norm, scale, u, v, a, f0, dudz, lu, piv, have_lu,   # allocates new factors
+         contact_f, contact_S, contact_stick, contact_elem, slider, energy, out, local,
+         length) = advance(state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end,
+                           x_end, h, quasi_static, self._control[quasi_static], lu, piv, have_lu,
+                           self._system(state), self._history(state), self._output_spec)
+        if status != CONVERGED:
+            rtol = self._control[quasi_static][5]
+            raise _NotConverged(f"{NEWTON_FAILURES[status]} (residual {norm:.3g} N, "
+                                f"tolerance {rtol * scale:.3g} N)")
+        return State(u=u, v=v, a=a, f0=f0, t=state.t + h, contact_f=contact_f,
+                     contact_S=contact_S, contact_stick=contact_stick, contact_elem=contact_elem,
+                     slider_f=float(slider[0]), slider_S=float(slider[1]),
+                     slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
+                     tangent=(FrictionHistory.of(state), h),
+                     jacobian=(lu, piv) if have_lu else None, jacobian_key=key,
+                     outputs=self._named(out), field_forces=(local, length))
 
     def _advance(self, state, h, z_end, x_end, quasi_static, depth=0):
         try:
@@ -556,9 +501,9 @@ class LeafSpring:
         """Advance by h (s) while the seat ramps linearly to z_end (m) [and x_end].
         Returns the outputs (``stiffness`` is computed when first read: it costs one
         factorisation). On failure the state is unchanged."""
-        if not (np.isfinite(h) and h > 0.0):
+        if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"step size h = {h!r} s: must be finite and > 0")
-        if not np.isfinite(z_end):
+        if not math.isfinite(z_end):
             raise ValueError(f"seat deflection z = {z_end!r} m: must be finite")
         lo, hi = -self.design.rebound_limit, self.design.jounce_limit
         if not (lo <= z_end <= hi):
@@ -566,9 +511,9 @@ class LeafSpring:
                              f"(the design's rebound and jounce limits)")
         if x_end is None:
             x_end = float(self.state.u[self.dofs.seat_x]) if self.seat_x_prescribed else 0.0
-        elif not np.isfinite(x_end):
+        elif not math.isfinite(x_end):
             raise ValueError(f"seat fore-aft position x = {x_end!r} m: must be finite")
-        qs = self.quasi_static_mode if quasi_static is None else quasi_static
+        qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
         self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs)
         return Outputs(self.state.outputs, self)
 

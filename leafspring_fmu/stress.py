@@ -73,34 +73,26 @@ class StressRecovery:
         self.g_A, self.g_W = b * g_t, b * g_t**2 / 6.0
         self.g_side = mesh.elem_side[self.g_elem].astype(float) if len(g_elem) else np.zeros(0)
 
-    def _fibres(self, local, length):
-        return _fibre_stresses(local, length, self.elem, self.end, self.A, self.W, self.side)
+    @property
+    def stations(self) -> tuple:
+        """The station data of ``summarise``: (elem, end, A, W, side, leaf, x0, n_leaf)."""
+        return (self.elem, self.end, self.A, self.W, self.side, self.leaf, self.x0, self.n_leaf)
 
-    def summary(self, local, length):
-        """Max von Mises (Pa), its leaf (1-based), its free-shape x (m), per-leaf maxima
-        (n_leaf,) and gauge stresses (n_gauge,)."""
-        _, _, vm = self._fibres(local, length)
-        i, per_leaf = _maxima(vm, self.leaf, self.n_leaf)
-        return vm[i], int(self.leaf[i]) + 1, float(self.x0[i]), per_leaf, self.gauges(local)
-
-    def gauges(self, local):
-        """Bending-fibre stress at the gauges (Pa), (n_gauge,)."""
-        if not len(self.g_elem):
-            return np.zeros(0)
-        N = local[self.g_elem, 0]
-        M = -local[self.g_elem, 1] * (1 - self.g_xi) + local[self.g_elem, 2] * self.g_xi
-        return N / self.g_A + self.g_sign * self.g_side * M / self.g_W
+    @property
+    def gauge_data(self) -> tuple:
+        """The gauge data of ``summarise``: (elem, xi, A, W, fibre sign, side) per gauge."""
+        return (self.g_elem, self.g_xi, self.g_A, self.g_W, self.g_sign, self.g_side)
 
     def field(self, local, length, U) -> StressField:
         """The full field; U (n_node, 3) nodal displacements."""
-        top, bottom, vm = self._fibres(local, length)
+        top, bottom, vm = fibre_stresses(local, length, self.elem, self.end, self.A, self.W, self.side)
         pos = self.X0[self.node] + U[self.node, :2]
         return StressField(leaf=self.leaf, x0=self.x0, x=pos[:, 0], z=pos[:, 1], thickness=self.t,
                            sigma_top=top, sigma_bottom=bottom, von_mises=vm)
 
 
 @njit(cache=True)
-def _fibre_stresses(local, length, elem, end, A, W, side):
+def fibre_stresses(local, length, elem, end, A, W, side):
     """Top and bottom fibre and von Mises stress (Pa) at every station, (n_station,) each."""
     n = elem.shape[0]
     top = np.empty(n)
@@ -120,13 +112,25 @@ def _fibre_stresses(local, length, elem, end, A, W, side):
 
 
 @njit(cache=True)
-def _maxima(vm, leaf, n_leaf):
-    """Index of the largest value and the per-leaf maxima."""
-    per_leaf = np.zeros(n_leaf)
+def summarise(local, length, stations, gauges, out):
+    """Largest von Mises stress (Pa), its leaf (1-based) and free-shape x (m) into
+    out[0:3], the per-leaf maxima into out[3:3 + n_leaf] and the gauges' bending-fibre
+    stresses after them. stations, gauges: ``StressRecovery.stations``/``gauge_data``."""
+    elem, end, A, W, side, leaf, x0, n_leaf = stations
+    _, _, vm = fibre_stresses(local, length, elem, end, A, W, side)
+    per_leaf = out[3:3 + n_leaf]
+    per_leaf[:] = 0.0
     i_max = 0
     for k in range(vm.shape[0]):
         if vm[k] > vm[i_max]:
             i_max = k
         if vm[k] > per_leaf[leaf[k]]:
             per_leaf[leaf[k]] = vm[k]
-    return i_max, per_leaf
+    out[0] = vm[i_max]
+    out[1] = leaf[i_max] + 1
+    out[2] = x0[i_max]
+    g_elem, g_xi, g_A, g_W, g_sign, g_side = gauges
+    for g in range(g_elem.shape[0]):
+        e = g_elem[g]
+        M = -local[e, 1] * (1.0 - g_xi[g]) + local[e, 2] * g_xi[g]
+        out[3 + n_leaf + g] = local[e, 0] / g_A[g] + g_sign[g] * g_side[g] * M / g_W[g]

@@ -166,8 +166,8 @@ def test_bad_inputs_leave_the_state_unchanged():
 
 def test_convergence_error_names_time_and_deflection(monkeypatch):
     import leafspring_fmu.model as model
+    monkeypatch.setattr(model, "MAX_NEWTON", 1)         # read when the spring is made
     spring = LeafSpring("taper-4leaf")
-    monkeypatch.setattr(model, "MAX_NEWTON", 1)
     with pytest.raises(ConvergenceError, match="z = 0 m"):
         spring.step(1.0, 0.05, quasi_static=True)
     assert spring.z == 0.0

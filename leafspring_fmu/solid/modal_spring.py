@@ -43,6 +43,7 @@ damping stiffness-proportional as the beam's.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -57,8 +58,9 @@ from ..design import load_design
 from ..errors import DesignError
 from ..geometry import build_mesh
 from ..model import (CONTRACTION, FORCE_FLOOR, MAX_NEWTON, RTOL_DYNAMIC, RTOL_STATIC,
-                     LeafSpring, _NotConverged)
-from ..solver import BandedLU, GeneralizedAlpha
+                     SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, LeafSpring, _NotConverged)
+from ..solver import BandedLU, GeneralizedAlpha, newmark_predict
+from ..step_kernel import MY, N_SCALAR, STRESS
 from ..stress import StressField
 from .assembly import von_mises
 from .body import cached_reduced_spring, design_hash, load as load_body
@@ -472,7 +474,6 @@ class ModalLeafSpring(LeafSpring):
         lowest = self.n_leaves - 1
         self._seat_point0 = np.array([0.0, self._node_X0[self._clamp_ids[lowest], 1]
                                       - 0.5 * d.leaves[lowest].thickness_centre])
-        self._contact_cache = {}
         self._contact_side = np.array([side for _, side, _ in tip_contacts(d)], dtype=float)
         self._set_laws()
         self.reset()
@@ -706,11 +707,13 @@ class ModalLeafSpring(LeafSpring):
         per_half = vm.max(axis=1)
         per_leaf = np.zeros(self.n_leaves)
         np.maximum.at(per_leaf, self.halves.leaf, per_half)
-        gauges = np.einsum("gp,gp->g", ev["local"][self._g_half], self._g_vec)
-        return {**self._support_outputs(state, ev), "My": My,
-                "stress_max": float(vm[h, j]), "stress_max_leaf": float(self.halves.leaf[h] + 1),
-                "stress_max_position": float(self._node_x0[h, j]),
-                "stress_leaf": per_leaf, "gauge": gauges}
+        out = np.zeros(self._output_size())
+        self._support_outputs(state, ev, out)
+        out[MY] = My
+        out[STRESS:STRESS + 3] = vm[h, j], self.halves.leaf[h] + 1, self._node_x0[h, j]
+        out[N_SCALAR:N_SCALAR + self.n_leaves] = per_leaf
+        out[N_SCALAR + self.n_leaves:] = np.einsum("gp,gp->g", ev["local"][self._g_half], self._g_vec)
+        return self._named(out)
 
     def stress_field(self) -> ModalStressField:
         """The 3D von Mises field of the current state (modal stress recovery) with the
@@ -759,6 +762,52 @@ class ModalLeafSpring(LeafSpring):
             leaf=cat(L), x0=cat(X0s), x=cat(Xs), z=cat(Zs), thickness=np.abs(cat(T)),
             sigma_top=cat(top), sigma_bottom=cat(bot), von_mises=cat(vms), leaf_nodal=leaf,
             coordinates0=rs.coordinates.copy(), coordinates=pos, stress=stress, von_mises_nodal=vm)
+
+    # ------------------------------------------------------------------ stepping
+    def _try_step(self, state, h, z_end, x_end, quasi_static):
+        """One step in Python on this structure's Newton; the new State."""
+        u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)
+        new = copy.copy(state)
+        n = self.dofs.n_unknown
+        dz = z_end - self._z_of(state)
+        if abs(dz) > (SECANT_MIN_DZ if quasi_static else SECANT_MIN_DZ_DYNAMIC):
+            new.dudz = (u[:n] - state.u[:n]) / dz        # secant predictor for the next step
+        new.u, new.t = u, state.t + h
+        if quasi_static:
+            new.v = np.zeros_like(u)
+            new.a = np.zeros_like(u)
+        else:
+            new.v, new.a = v, a
+        new.f0 = ev["R"]
+        new.jacobian, new.jacobian_key = lu, key
+        self._commit(new, ev)
+        self._keep_tangent(new, state, h)
+        new.outputs = self._outputs(new, ev)
+        new.field_forces = (ev["local"], ev["length"])
+        return new
+
+    def _predict(self, state, h, z_end, x_end, quasi_static):
+        """Predictor of a step: u, v, a (n_all,) with the known DOFs at the step's end
+        (as ``step_kernel.advance``: the secant du/dz quasi-statically, in dynamics
+        constant velocity plus the static following of how far the seat leads it)."""
+        n, d = self.dofs.n_unknown, self.dofs
+        ga = self.integrator
+        u0, v0, a0 = state.u, state.v, state.a
+        u = u0.copy()
+        u[n:] = 0.0
+        u[d.seat_z] = z_end
+        if self.seat_x_prescribed:
+            u[d.seat_x] = x_end
+        v = np.zeros_like(u0)
+        a = np.zeros_like(u0)
+        dz = z_end - u0[d.seat_z]
+        if quasi_static:
+            u[:n] = u0[:n] + state.dudz * dz
+        else:
+            v[n:] = (u[n:] - u0[n:]) / h
+            newmark_predict(u, v, a, u0, v0, a0, state.dudz, dz - h * v0[d.seat_z], h, ga.beta,
+                            ga.gamma, n)
+        return u, v, a
 
     # ------------------------------------------------------------------ Newton
     def _newton(self, state, h, z_end, x_end, quasi_static):

@@ -1,0 +1,157 @@
+"""The beam spring's time step in one compiled call: predictor, Newton, friction commit
+and outputs. ``LeafSpring.step`` spends its time here; Python around it only checks the
+inputs and wraps the results in a State.
+
+The outputs of a step are one vector (SI): the scalars of ``OUTPUT_NAMES`` in that
+order, then the per-leaf stress maxima (n_leaf) and the gauge stresses (n_gauge).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .friction import commit as friction_commit
+from .joints import SLIDER_PENALTY
+from .solver import CONVERGED, newmark_predict, newton_solve
+from .stress import summarise
+
+OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
+                "shackle_travel", "energy_dissipated", "stress_max", "stress_max_leaf",
+                "stress_max_position")
+N_SCALAR = len(OUTPUT_NAMES)
+FZ, FX, MY, FRONT_FX, FRONT_FZ, REAR_FX, REAR_FZ, TRAVEL, ENERGY, STRESS = range(10)
+# (from STRESS on: the block of ``stress.summarise``)
+# support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
+# eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
+SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
+
+
+@njit(cache=True)
+def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
+    """Seat force, frame loads at the eyes, shackle travel and friction work into ``out``
+    (the outputs that do not depend on how the leaves are modelled). R, u: (n_all,)."""
+    out[FZ] = R[idx[SEAT_Z]]
+    out[FX] = R[idx[SEAT_X]] if idx[X_PRESCRIBED] else 0.0
+    out[FRONT_FX] = -R[idx[FRONT_X]]
+    out[FRONT_FZ] = -R[idx[FRONT_Z]]
+    if idx[PIVOT_X] >= 0:
+        out[REAR_FX] = -R[idx[PIVOT_X]]
+        out[REAR_FZ] = -R[idx[PIVOT_Z]]
+    else:
+        out[REAR_FX] = slider_ft if slider_N > 0.0 else 0.0
+        out[REAR_FZ] = SLIDER_PENALTY * u[idx[REAR_Z]]
+    out[TRAVEL] = u[idx[REAR_X]]
+    out[ENERGY] = energy
+
+
+@njit(cache=True)
+def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
+    """Wind-up moment My (N·m, counter-clockwise in x–z) about the seat point from the
+    end forces of the clamp-edge elements at their clamp nodes (X0, dofs: (n_half, ...))."""
+    sx, sz = seat0[0] + u[ix], seat0[1] + u[iz]
+    M = 0.0
+    for k in range(clamp_elems.shape[0]):
+        e = clamp_elems[k]
+        rx = X0[k, 0] + u[dofs[k, 0]] - sx
+        rz = X0[k, 1] + u[dofs[k, 1]] - sz
+        M += f_e[e, 2] + rx * f_e[e, 1] - rz * f_e[e, 0]
+    return M
+
+
+@njit(cache=True)
+def beam_outputs(ev, u, energy, spec, out):
+    """All outputs of an evaluation tuple of ``assemble_system`` at u (n_all,) into
+    ``out``; spec = (support DOF indices, (clamp elements, their clamp-node X0 and DOFs,
+    seat point), stations, gauges)."""
+    idx, clamp, stations, gauges = spec
+    support_outputs(ev[0], u, idx, ev[14], ev[17], energy, out)
+    clamp_elems, clamp_X0, clamp_dofs, seat0 = clamp
+    out[MY] = seat_moment(ev[7], clamp_elems, clamp_X0, clamp_dofs, u, seat0,
+                          idx[SEAT_X], idx[SEAT_Z])
+    summarise(ev[5], ev[6], stations, gauges, out[STRESS:])
+
+
+@njit(cache=True)
+def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, slider_N, history,
+                   model, k_t, cand_lo, cand_hi):
+    """Friction history after a converged step from the evaluation there (contact normal
+    force, friction force, stick flag, slip, segment coordinate (n_c,); the slider's
+    friction force, slip, stick flag and normal force) and the ``history`` the step
+    started from = (contact f, S, stick, element (n_c,), slider [f, S, stick]).
+    Returns the new history (5 entries) and the friction work of the step (J). A contact
+    that slid off its master segment moves to the neighbour (within cand_lo..cand_hi);
+    without a slider (shackle) its entries are zero and it commits nothing."""
+    f_old, S_old, _, elem_old, slider_old = history
+    f, stick_new, S_new, work = friction_commit(model, k_t, f_old, S_old, F_n, f_t, stick, S)
+    elem = elem_old.copy()
+    for c in range(elem.shape[0]):
+        move = -1 if xi[c] < 0.0 else (1 if xi[c] > 1.0 else 0)
+        elem[c] = min(max(elem_old[c] + move, cand_lo[c]), cand_hi[c])
+    sf, sstick, sS, sw = friction_commit(
+        model, k_t, slider_old[0:1], slider_old[1:2], np.array([slider_N]), np.array([slider_ft]),
+        np.array([slider_stick]), np.array([slider_S]))
+    slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0])
+    return f, S_new, stick_new, elem, slider, work + sw
+
+
+@njit(cache=True)
+def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
+            have_lu, system, history, spec):
+    """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
+    z_end (and x_end if prescribed): predictor, modified Newton (``solver.newton_solve``
+    with the kept factors lu/piv if ``have_lu``), friction commit, outputs.
+
+    control = (lumped mass (n,), α_m, α_f, β, γ, rtol, force floor (N), max iterations,
+    contraction, shortest step, smallest seat increment for the secant du/dz (m));
+    system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider DOFs,
+    slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi) as
+    ``assembly.assemble_system``; history = (contact f, S, stick, element, slider [f, S,
+    stick]); spec as ``beam_outputs``.
+    Returns (status, iterations, residual norm, force scale, u, v, a, f (new f0), du/dz,
+    lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths)."""
+    (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
+     secant_min_dz) = control
+    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, cand_lo,
+     cand_hi) = system
+    idx = spec[0]
+    iz, ix = idx[SEAT_Z], idx[SEAT_X]
+    n_all = u0.shape[0]
+    u = u0.copy()
+    v = np.zeros(n_all)
+    a = np.zeros(n_all)
+    for i in range(n, n_all):
+        u[i] = 0.0
+    u[iz] = z_end
+    if idx[X_PRESCRIBED]:
+        u[ix] = x_end
+    dz = z_end - u0[iz]
+    if quasi_static:
+        for i in range(n):
+            u[i] = u0[i] + dudz0[i] * dz
+    else:
+        for i in range(n, n_all):
+            v[i] = (u[i] - u0[i]) / h
+        newmark_predict(u, v, a, u0, v0, a0, dudz0, dz - h * v0[iz], h, beta, gamma, n)
+    f_c, S_c, stick_c, elem_c, slider_c = history
+    cstate = (f_c, S_c, stick_c)
+    status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
+        u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma, rtol,
+        force_floor, max_iter, contraction, min_step, lu, piv, have_lu, beta_d, beam, link,
+        contact, cstate, cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk)
+    out = np.zeros(N_SCALAR + spec[2][7] + spec[3][0].shape[0])
+    if status != CONVERGED:
+        return (status, its, norm, scale, u, v, a, f0, dudz0, lu, piv, have_lu,
+                f_c, S_c, stick_c, elem_c, slider_c, energy0, out, ev[5], ev[6])
+    if quasi_static:
+        v[:] = 0.0
+        a[:] = 0.0
+    dudz = dudz0
+    if abs(dz) > secant_min_dz:
+        dudz = (u[:n] - u0[:n]) / dz                # secant predictor of the next step
+    f, S, stick, elem, slider_new, work = commit_history(
+        ev[9], ev[11], ev[12], ev[10], ev[13], ev[14], ev[15], ev[16], ev[17], history, model,
+        cparams[5], cand_lo, cand_hi)
+    energy = energy0 + work
+    beam_outputs(ev, u, energy, spec, out)
+    return (status, its, norm, scale, u, v, a, ev[0], dudz, lu, piv, have_lu,
+            f, S, stick, elem, slider_new, energy, out, ev[5], ev[6])

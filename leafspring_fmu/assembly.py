@@ -31,6 +31,8 @@ class DofMap:
     front_eye: tuple           # (x, z) DOF indices
     rear_eye: tuple            # (x, z) DOF indices
     kl: int                    # band half-widths (symmetric pattern)
+    reach: np.ndarray = None   # (n_unknown,) last row (= column) column (= row) k of the LU
+                               # factors without pivoting reaches, fill included
 
     @property
     def known(self) -> slice:
@@ -82,16 +84,20 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
     for c in range(len(mesh.contact_slave)):
         nodes = np.concatenate([[mesh.contact_slave[c]], mesh.conn[contact_elems[c]].ravel()])
         blocks.append(node_dofs[nodes].reshape(1, -1))
-    kl = 0
+    first = np.arange(n_unknown)               # leftmost unknown each unknown couples to
     for b in blocks:
         b = np.where(b < n_unknown, b, -1)
         for row in b:
             row = row[row >= 0]
             if len(row):
-                kl = max(kl, int(row.max() - row.min()))
+                first[row] = np.minimum(first[row], row.min())
+    reach = np.arange(n_unknown)
+    for i in range(n_unknown):
+        reach[first[i]:i] = np.maximum(reach[first[i]:i], i)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
-                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=max(kl, 1))
+                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]),
+                  kl=max(int(np.max(np.arange(n_unknown) - first)), 1), reach=reach)
 
 
 @njit(cache=True)
@@ -110,7 +116,7 @@ def _scatter(dofs, f, K, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent=
                 v = K[e, a, b]
                 if i < n:
                     if j < n:
-                        band[j, kl + ku + i - j] += v
+                        band[j, ku + i - j] += v
                     else:
                         K_uk[i, j - n] += v
                 elif j < n:
@@ -120,20 +126,22 @@ def _scatter(dofs, f, K, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent=
 
 
 class BandedAssembler:
-    """Scatter element blocks into the residual (all DOFs), the unknown–unknown band in
-    LAPACK gbtrf storage and the dense unknown–known coupling. The band is held as an
-    (n, ldab) C array, i.e. LAPACK's column-major (ldab, n): ``band.T`` is the usual view."""
+    """Scatter element blocks into the residual (all DOFs), the unknown–unknown band and
+    the dense unknown–known coupling. The band is LAPACK's general band storage
+    (ldab = kl + ku + 1 rows, A[i, j] in row ku + i − j of column j, column-major) held
+    as an (n, ldab) C array: ``band.T`` is the usual (ldab, n) view. LAPACK's pivoted LU
+    needs kl more rows on top (``solver.lapack_band``)."""
 
     def __init__(self, dofs: DofMap):
         self.dofs = dofs
         self.n = dofs.n_unknown
         self.kl = self.ku = dofs.kl
-        self.ldab = 2 * self.kl + self.ku + 1
+        self.ldab = self.kl + self.ku + 1
         self.n_known = dofs.n_all - dofs.n_unknown
 
     def assemble(self, blocks):
         """blocks: list of (dofs (m, p) int, f (m, p), K (m, p, p)).
-        Returns R (n_all,), band (ldab, n) (a view of LAPACK's column-major storage),
+        Returns R (n_all,), band (ldab, n) (a view of the column-major storage),
         K_uk (n, n_known), K_ku (n_known, n), K_kk."""
         n, nk = self.n, self.n_known
         R = np.zeros(self.dofs.n_all)
@@ -147,7 +155,7 @@ class BandedAssembler:
 
     def add_diagonal(self, band, diag):
         """band += diag on the main diagonal (unknowns)."""
-        band[self.kl + self.ku] += diag
+        band[self.ku] += diag
         return band
 
 
@@ -180,7 +188,7 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
     n_all = u.shape[0]
     R = np.zeros(n_all)
     m = n if with_tangent else 0
-    band = np.zeros((m, 2 * kl + ku + 1))
+    band = np.zeros((m, kl + ku + 1))
     K_uk = np.zeros((m, nk))
     K_ku = np.zeros((nk if with_tangent else 0, m))
     K_kk = np.zeros((nk, nk) if with_tangent else (0, 0))

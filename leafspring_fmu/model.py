@@ -22,9 +22,9 @@ from .design import Design, load_design
 from .errors import ConvergenceError, DesignError
 from .friction import MODEL_CODES
 from .geometry import build_mesh
-from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, BandedLU, GeneralizedAlpha
+from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, GeneralizedAlpha
 from .step_kernel import (N_SCALAR, OUTPUT_NAMES, advance, beam_outputs, commit_history,
-                          support_outputs)
+                          static_stiffness, support_outputs)
 from .stress import StressRecovery
 
 SCALAR_OUTPUTS = OUTPUT_NAMES + ("stiffness",)
@@ -350,7 +350,7 @@ class LeafSpring:
                 (X0c, offc, dofs_c, arc0, len0, self._contact_side), self._cparams,
                 (self._mu_s, self._mu_d), self._friction_code, self._slider_sys, self._smu,
                 self.dofs.n_unknown, self.asm.kl, self.asm.ku, self.asm.n_known,
-                self._cand_lo, self._cand_hi)
+                self._cand_lo, self._cand_hi, self.dofs.reach)
         return system
 
     def _build_contact_arrays(self, elem):
@@ -373,7 +373,7 @@ class LeafSpring:
         """``assembly.assemble_system``'s inputs after (u, v, dt, c_factor) for the
         friction history of ``state``."""
         (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk,
-         _, _) = self._system(state)
+         *_) = self._system(state)
         cstate = (state.contact_f, state.contact_S, state.contact_stick)
         sstate = np.array([state.slider_f, state.slider_S, float(state.slider_stick)])
         return (beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
@@ -420,12 +420,13 @@ class LeafSpring:
         st = self.state
         if st.stiffness is None:
             before, h = st.tangent
-            ev = self._evaluate(st.u, np.zeros_like(st.u), before, h, 0.0)
-            iz = self.dofs.seat_z - self.dofs.n_unknown
-            lu = BandedLU(ev["band"].copy(), self.asm.kl, self.asm.ku)
-            st.stiffness = (float(ev["K_kk"][iz, iz] - ev["K_ku"][iz] @ lu.solve(ev["K_uk"][:, iz]))
-                            if lu.ok else float("nan"))
+            st.stiffness = self._static_stiffness(st.u, before, h)
         return st.stiffness
+
+    def _static_stiffness(self, u, before, h) -> float:
+        """``stiffness`` at u after a step of size h from the friction history ``before``."""
+        return float(static_stiffness(u, h, self._system(before), self._history(before),
+                                      self.dofs.seat_z))
 
     @cached_property
     def _support_index(self) -> np.ndarray:
@@ -601,7 +602,7 @@ class LeafSpring:
         i, j = np.meshgrid(np.arange(nu), np.arange(nu), indexing="ij")
         inside = np.abs(i - j) <= kl
         K = np.zeros((nu, nu))
-        K[inside] = ev["band"][(kl + ku + i - j)[inside], j[inside]]
+        K[inside] = ev["band"][(ku + i - j)[inside], j[inside]]
         keep = np.ones(nu, dtype=bool)
         rx, _ = self.dofs.rear_eye
         for dof in (self.dofs.seat_x, rx):

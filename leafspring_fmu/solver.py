@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import llvmlite.binding as llvm
 import numpy as np
-from numba import njit, types
+from numba import njit, types, uint64
 from numba.extending import get_cython_function_address
 from scipy.linalg import lapack
 
@@ -41,11 +41,14 @@ class GeneralizedAlpha:
 
 
 class BandedLU:
-    """LU factorisation of a banded matrix (LAPACK gbtrf), reusable for several solves."""
+    """LU factorisation of a banded matrix (LAPACK gbtrf), reusable for several solves;
+    ``band`` (kl + ku + 1, n) in the storage of ``assembly.BandedAssembler``."""
 
     def __init__(self, band: np.ndarray, kl: int, ku: int):
         self.kl, self.ku = kl, ku
-        self.lu, self.piv, info = lapack.dgbtrf(band, kl, ku)
+        ab = np.zeros((2 * kl + ku + 1, band.shape[1]))
+        ab[kl:] = band
+        self.lu, self.piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         self.ok = info == 0
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -97,8 +100,18 @@ _dgbtrs = types.ExternalFunction("leafspring_dgbtrs", types.void(*[_VP] * 11))
 
 
 @njit(cache=True)
+def lapack_band(band, kl):
+    """The band (n, kl + ku + 1) with the kl rows on top that LAPACK's pivoted LU fills."""
+    n, ldab = band.shape
+    ab = np.zeros((n, ldab + kl))
+    ab[:, kl:] = band
+    return ab
+
+
+@njit(cache=True)
 def band_factor(ab, kl, ku, piv):
-    """In-place LU of the band ``ab`` (n, 2kl+ku+1) = LAPACK column-major; returns info."""
+    """In-place LU of ``ab`` (n, 2kl+ku+1) = LAPACK column-major (``lapack_band``);
+    returns info."""
     n, ldab = ab.shape
     dims = np.array([n, kl, ku, ldab, 0], dtype=np.int32)
     _dgbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes,
@@ -116,6 +129,99 @@ def band_solve(ab, kl, ku, piv, rhs):
     _dgbtrs(trans.ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, dims[3:].ctypes,
             ab.ctypes, dims[4:].ctypes, piv.ctypes, x.ctypes, dims[0:].ctypes, dims[5:].ctypes)
     return x
+
+
+PIVOT_FLOOR = 1e-13     # smallest pivot of the LU without pivoting, relative to the largest
+                        # diagonal entry; below it LAPACK's pivoted LU takes over
+
+
+# The profile LU and its solves index the band as a flat vector with unsigned offsets:
+# numba checks every signed index for wrap-around (negative indices), which keeps LLVM
+# from vectorising these short inner loops (3x slower).
+@njit(cache=True)
+def profile_factor(ab, kl, ku, reach):
+    """In-place LU without pivoting of the band ``ab`` (n, kl+ku+1) (the storage of
+    ``assembly.BandedAssembler``), inside the envelope: column k of L and row k of U end at row/column ``reach[k]``
+    (fill included; ``DofMap.reach``). A fifth of the time of LAPACK's pivoted band LU
+    for the leaf stack. Returns False (``ab`` then spoilt) when a pivot falls below
+    PIVOT_FLOOR: the matrix needs pivoting."""
+    n, ldab = ab.shape
+    d = ku
+    a = ab.reshape(-1)
+    scale = 0.0
+    for k in range(n):
+        scale = max(scale, abs(a[uint64(k * ldab + d)]))
+    floor = PIVOT_FLOOR * scale
+    for k in range(n):
+        col_k = uint64(k * ldab + d + 1)            # a[col_k + m] = A[k + 1 + m, k]
+        p = a[col_k - uint64(1)]
+        if not abs(p) > floor:                      # also NaN
+            return False
+        w = uint64(reach[k] - k)
+        inv = 1.0 / p
+        for m in range(w):
+            a[col_k + uint64(m)] *= inv             # l_ik
+        for j in range(k + 1, reach[k] + 1):
+            col_j = uint64(j * ldab + d - j + k + 1)    # a[col_j + m] = A[k + 1 + m, j]
+            akj = a[col_j - uint64(1)]
+            if akj != 0.0:
+                for m in range(w):
+                    a[col_j + uint64(m)] -= a[col_k + uint64(m)] * akj
+    return True
+
+
+@njit(cache=True)
+def profile_solve(ab, kl, ku, rhs):
+    """Solve with the factors of ``profile_factor``; returns a new vector."""
+    n, ldab = ab.shape
+    d = ku
+    a = ab.reshape(-1)
+    x = rhs.copy()
+    for k in range(n):                              # L y = b, unit lower
+        xk = x[k]
+        w = uint64(min(n - 1 - k, kl))
+        col_k = uint64(k * ldab + d + 1)
+        row = uint64(k + 1)
+        for m in range(w):
+            x[row + uint64(m)] -= a[col_k + uint64(m)] * xk
+    for k in range(n - 1, -1, -1):                  # U x = y, column by column
+        x[k] /= a[uint64(k * ldab + d)]
+        xk = x[k]
+        top = max(0, k - ku)
+        col_k = uint64(k * ldab + d - k + top)      # a[col_k + m] = A[top + m, k]
+        for m in range(uint64(k - top)):
+            x[uint64(top) + uint64(m)] -= a[col_k + uint64(m)] * xk
+    return x
+
+
+@njit(cache=True)
+def _weighted(band, weight, diag, kl, ku):
+    """weight·band + diag(diag) as a new band."""
+    jac = weight * band
+    for i in range(jac.shape[0]):
+        jac[i, ku] += diag[i]
+    return jac
+
+
+@njit(cache=True)
+def factor(band, weight, diag, kl, ku, reach):
+    """LU factors of weight·band + diag(diag) (band (n, ldab) stays intact): without
+    pivoting where that is safe, else LAPACK's pivoted LU. Returns (factors, pivots, ok);
+    pivots[0] == 0 marks the unpivoted factors (LAPACK's pivots are 1-based)."""
+    piv = np.zeros(band.shape[0], dtype=np.int32)
+    lu = _weighted(band, weight, diag, kl, ku)
+    if profile_factor(lu, kl, ku, reach):
+        return lu, piv, True
+    lu = lapack_band(_weighted(band, weight, diag, kl, ku), kl)
+    return lu, piv, band_factor(lu, kl, ku, piv) == 0
+
+
+@njit(cache=True)
+def solve(lu, kl, ku, piv, rhs):
+    """Solve with the factors of ``factor``; returns a new vector."""
+    if piv.shape[0] > 0 and piv[0] == 0:
+        return profile_solve(lu, kl, ku, rhs)
+    return band_solve(lu, kl, ku, piv, rhs)
 
 
 CONVERGED, NOT_CONVERGED, SINGULAR, NON_FINITE = 0, 1, 2, 3
@@ -146,11 +252,12 @@ def _mask(ev):
 def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma,
                  rtol, force_floor, max_iter, contraction, min_step, lu, piv, have_lu,
                  beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
-                 n, kl, ku, nk):
+                 n, kl, ku, nk, reach):
     """Modified Newton for one step (compiled): the factorised Jacobian ``lu`` is kept
     across iterations and steps while the residual contracts by ``contraction`` per
     iteration; otherwise the iterate goes back and takes a full Newton step, and a full
-    step that increases the residual is backtracked (down to ``min_step``). u, v, a enter
+    step that increases the residual is backtracked (down to ``min_step``). ``reach``:
+    the envelope of the LU (``factor``). u, v, a enter
     as the predictor (knowns set) and are updated in place; ``lu``/``piv`` are only read
     (a renewal allocates new factors, so a saved state keeps its own).
     Returns (status, iterations, evaluation tuple, lu, piv, have_lu, norm, scale)."""
@@ -214,15 +321,11 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
             if ev[1].shape[0] == 0:
                 ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
                                      cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, True)
-            band = ev[1]
             if quasi_static:
-                lu = band.copy()
+                lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
             else:
-                lu = (1.0 - alpha_f) * band
-                for i in range(n):
-                    lu[i, kl + ku] += mass_coef * mass[i]
-            piv = np.zeros(n, dtype=np.int32)
-            if band_factor(lu, kl, ku, piv) != 0:
+                lu, piv, ok = factor(ev[1], 1.0 - alpha_f, mass_coef * mass, kl, ku, reach)
+            if not ok:
                 return SINGULAR, it, ev, lu, piv, False, norm, scale
             have_lu = True
             fresh = True
@@ -234,7 +337,7 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         last_a[:] = a
         last_ev, last_res = ev, res
         have_last = True
-        du = band_solve(lu, kl, ku, piv, -res)
+        du = solve(lu, kl, ku, piv, -res)
         step_length = 1.0
         _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static)
     return NOT_CONVERGED, max_iter, ev, lu, piv, have_lu, norm, scale

@@ -12,7 +12,8 @@ from numba import njit
 
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
-from .solver import CONVERGED, newmark_predict, newton_solve
+from .assembly import assemble_system
+from .solver import CONVERGED, factor, newmark_predict, newton_solve, solve
 from .stress import summarise
 
 OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -104,15 +105,15 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     control = (lumped mass (n,), α_m, α_f, β, γ, rtol, force floor (N), max iterations,
     contraction, shortest step, smallest seat increment for the secant du/dz (m));
     system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider DOFs,
-    slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi) as
-    ``assembly.assemble_system``; history = (contact f, S, stick, element, slider [f, S,
+    slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi, LU envelope)
+    as ``assembly.assemble_system`` and ``solver.factor``; history = (contact f, S, stick, element, slider [f, S,
     stick]); spec as ``beam_outputs``.
     Returns (status, iterations, residual norm, force scale, u, v, a, f (new f0), du/dz,
     lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths)."""
     (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
      secant_min_dz) = control
     (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, cand_lo,
-     cand_hi) = system
+     cand_hi, reach) = system
     idx = spec[0]
     iz, ix = idx[SEAT_Z], idx[SEAT_X]
     n_all = u0.shape[0]
@@ -137,7 +138,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
         u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma, rtol,
         force_floor, max_iter, contraction, min_step, lu, piv, have_lu, beta_d, beam, link,
-        contact, cstate, cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk)
+        contact, cstate, cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk, reach)
     out = np.zeros(N_SCALAR + spec[2][7] + spec[3][0].shape[0])
     if status != CONVERGED:
         return (status, its, norm, scale, u, v, a, f0, dudz0, lu, piv, have_lu,
@@ -155,3 +156,23 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     beam_outputs(ev, u, energy, spec, out)
     return (status, its, norm, scale, u, v, a, ev[0], dudz, lu, piv, have_lu,
             f, S, stick, elem, slider_new, energy, out, ev[5], ev[6])
+
+
+@njit(cache=True)
+def static_stiffness(u, h, system, history, seat_z):
+    """Static tangent dFz/dz (N/m) at u (n_all,) with the friction law's tangent of a
+    step of size h from ``history`` (sticking contacts stick), no inertia, no damping:
+    K_zz − K_zu·K_uu⁻¹·K_uz (one assembly and factorisation). NaN if K_uu is singular.
+    system, history as ``advance``; seat_z: the seat's DOF."""
+    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
+     reach) = system
+    f_c, S_c, stick_c, _, slider_c = history
+    ev = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
+                         (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl,
+                         ku, nk, True)
+    lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
+    if not ok:
+        return np.nan
+    iz = seat_z - n
+    x = solve(lu, kl, ku, piv, np.ascontiguousarray(ev[2][:, iz]))
+    return ev[4][iz, iz] - np.dot(ev[3][iz], x)

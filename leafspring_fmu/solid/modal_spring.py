@@ -593,7 +593,7 @@ class ModalLeafSpring(LeafSpring):
         i, j = np.nonzero(M)
         if len(i) and np.max(np.abs(i - j)) > kl:
             raise RuntimeError("modal fidelity: mass coupling outside the band")
-        self._M_band[kl + ku + i - j, j] = M[i, j]
+        self._M_band[ku + i - j, j] = M[i, j]
 
     def _build_stress(self):
         """Stacked stress shapes of the half-bodies for the outputs, gauges and sections."""
@@ -762,6 +762,13 @@ class ModalLeafSpring(LeafSpring):
             leaf=cat(L), x0=cat(X0s), x=cat(Xs), z=cat(Zs), thickness=np.abs(cat(T)),
             sigma_top=cat(top), sigma_bottom=cat(bot), von_mises=cat(vms), leaf_nodal=leaf,
             coordinates0=rs.coordinates.copy(), coordinates=pos, stress=stress, von_mises_nodal=vm)
+
+    def _static_stiffness(self, u, before, h) -> float:
+        ev = self._evaluate(u, np.zeros_like(u), before, h, 0.0)
+        iz = self.dofs.seat_z - self.dofs.n_unknown
+        lu = BandedLU(ev["band"].copy(), self.asm.kl, self.asm.ku)
+        return (float(ev["K_kk"][iz, iz] - ev["K_ku"][iz] @ lu.solve(ev["K_uk"][:, iz]))
+                if lu.ok else float("nan"))
 
     # ------------------------------------------------------------------ stepping
     def _try_step(self, state, h, z_end, x_end, quasi_static):

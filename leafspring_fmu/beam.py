@@ -28,12 +28,12 @@ def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_facto
     X0a, X0b: (n, 2) free-shape node positions; da, db: (n, 3) nodal (ux, uz, θ);
     EA: (n,); kb: (n, 2, 2); optional nodal velocities va, vb (n, 3) with the damping
     coefficient beta_d (s) and c_factor = ∂ḋ/∂d (1/s) for the tangent.
-    Returns f (n, 6), K (n, 6, 6) (zeros unless ``with_tangent``), elastic local forces
-    (n, 3) = [N, M_a, M_b], l (n,).
+    Returns f (n, 6), K (n, 6, 6) ((0, 6, 6) unless ``with_tangent``), elastic local
+    forces (n, 3) = [N, M_a, M_b], l (n,).
     """
     n = X0a.shape[0]
     f = np.empty((n, 6))
-    K = np.zeros((n, 6, 6))
+    K = np.zeros((n if with_tangent else 0, 6, 6))
     fl = np.empty((n, 3))
     lengths = np.empty(n)
     r = np.zeros(6)
@@ -51,6 +51,21 @@ def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_facto
         N = EA[e] * (l - l0) / l0
         Ma = kb[e, 0, 0] * t1 + kb[e, 0, 1] * t2
         Mb = kb[e, 1, 0] * t1 + kb[e, 1, 1] * t2
+        fl[e, 0], fl[e, 1], fl[e, 2] = N, Ma, Mb
+        lengths[e] = l
+        if not with_tangent:
+            # f = Bᵀ[N, M_a, M_b] written out, with the damping forces of the rates B·ḋ
+            if va is not None:
+                dvx, dvz = vb[e, 0] - va[e, 0], vb[e, 1] - va[e, 1]
+                zr = (c * dvz - s * dvx) / l
+                N += beta_d * EA[e] / l0 * (c * dvx + s * dvz)
+                r1, r2 = va[e, 2] - zr, vb[e, 2] - zr
+                Ma, Mb = (Ma + beta_d * (kb[e, 0, 0] * r1 + kb[e, 0, 1] * r2),
+                          Mb + beta_d * (kb[e, 1, 0] * r1 + kb[e, 1, 1] * r2))
+            q = (Ma + Mb) / l
+            f[e, 0], f[e, 1], f[e, 2] = -c * N - s * q, -s * N + c * q, Ma
+            f[e, 3], f[e, 4], f[e, 5] = c * N + s * q, s * N - c * q, Mb
+            continue
         r[0], r[1], r[3], r[4] = -c, -s, c, s
         zv[0], zv[1], zv[3], zv[4] = s, -c, -s, c
         for j in range(6):
@@ -80,13 +95,9 @@ def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_facto
             kd += c_factor * beta_d
         for i in range(6):
             f[e, i] = B[0, i] * Nd + B[1, i] * Mad + B[2, i] * Mbd
-            if not with_tangent:
-                continue
             for j in range(i, 6):
                 kij = (kd * (B[0, i] * KB[0, j] + B[1, i] * KB[1, j] + B[2, i] * KB[2, j])
                        + gN * zv[i] * zv[j] + gM * (r[i] * zv[j] + zv[i] * r[j]))
                 K[e, i, j] = kij
                 K[e, j, i] = kij
-        fl[e, 0], fl[e, 1], fl[e, 2] = N, Ma, Mb
-        lengths[e] = l
     return f, K, fl, lengths

@@ -55,8 +55,9 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
     n = q.shape[0]
     h = COMPLEX_STEP
     f = np.zeros((n, 9))
-    K = np.zeros((n, 9, 9))
-    C = np.zeros((n, 9, 9))
+    m = n if with_tangent else 0
+    K = np.zeros((m, 9, 9))
+    C = np.zeros((m, 9, 9))
     gap = np.zeros(n)
     Fn_out = np.zeros(n)
     S_out = np.zeros(n)
@@ -73,6 +74,8 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
     dS = np.zeros(9)
     cos_th = np.zeros(3)
     sin_th = np.zeros(3)
+    vx = np.zeros(3, dtype=np.complex128)
+    vz = np.zeros(3, dtype=np.complex128)
     for c in range(n):
         c_eff, phi = 0.0, 0.0
         for i in range(3):
@@ -101,8 +104,6 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
             g = apx * nx + apz * nz
             xi = -(apx * tx + apz * tz) / L
             # point velocities (rigid offsets rotate with their nodes)
-            vx = np.zeros(3, dtype=np.complex128)
-            vz = np.zeros(3, dtype=np.complex128)
             for i in range(3):
                 w = qdot[c, 3 * i + 2]
                 vx[i] = qdot[c, 3 * i] - w * oz[i]
@@ -142,8 +143,9 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
                 fc[3 * i] = fx
                 fc[3 * i + 1] = fz
                 fc[3 * i + 2] = -fx * oz[i] + fz * ox[i]
-            for j in range(9):
-                K[c, j, p] = fc[j].imag / h
+            if with_tangent:
+                for j in range(9):
+                    K[c, j, p] = fc[j].imag / h
             dg[p] = g.imag / h
             dS[p] = S.imag / h
             if p == 0:
@@ -162,9 +164,10 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
                 if g.real >= 0.0 or not with_tangent:
                     break                       # open: no force, no tangent
         # C = ∂f/∂F_n ⊗ ∂F_n/∂q̇ with ∂F_n/∂q̇ = −c·ramp·∂g/∂q
-        for i in range(9):
-            for j in range(9):
-                C[c, i, j] = c_eff * (dg[i] - phi * dS[i]) * dg[j]
+        if with_tangent:
+            for i in range(9):
+                for j in range(9):
+                    C[c, i, j] = c_eff * (dg[i] - phi * dS[i]) * dg[j]
     return f, K, C, gap, Fn_out, S_out, ft_out, stick_out, xi_out
 
 

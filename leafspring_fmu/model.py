@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Optional
 
@@ -91,7 +91,7 @@ class State:
                              # static tangent is taken with
     jacobian: object = None  # factorised Jacobian kept for modified Newton
     jacobian_key: tuple = ()  # (quasi_static, h) it belongs to
-    outputs: dict = field(default_factory=dict)
+    outputs: np.ndarray = None  # outputs vector (``step_kernel`` layout)
     field_forces: tuple = ()  # (local beam forces, element lengths) for the stress field
 
 
@@ -111,6 +111,38 @@ class FrictionHistory:
     def of(cls, state) -> "FrictionHistory":
         return cls(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
                    state.slider_f, state.slider_S, state.slider_stick)
+
+
+class _Recorder:
+    """The samples of a run on ``spring``, into preallocated arrays (n samples)."""
+
+    def __init__(self, spring: "LeafSpring", n: int):
+        self.spring, self.k = spring, 0
+        n_c = len(spring.mesh.contact_slave)
+        self.vectors = np.empty((n, spring._output_size()))
+        self.stiffness, self.t, self.z, self.x = (np.empty(n) for _ in range(4))
+        self.slip, self.friction = np.empty((n, n_c)), np.empty((n, n_c))
+        self.stick = np.empty((n, n_c), dtype=bool)
+
+    def sample(self) -> None:
+        """Record the spring's current state."""
+        spring, st, k = self.spring, self.spring.state, self.k
+        self.vectors[k] = st.outputs
+        self.stiffness[k] = spring.stiffness()
+        self.t[k], self.z[k], self.x[k] = st.t, st.u[spring.dofs.seat_z], st.u[spring.dofs.seat_x]
+        self.slip[k], self.stick[k], self.friction[k] = st.contact_S, st.contact_stick, st.contact_f
+        self.k += 1
+
+    def result(self, t=None, z=None) -> "Result":
+        """The Result; t, z: the prescribed times and deflections, if the run had them."""
+        v, n_leaf = self.vectors, self.spring.n_leaves
+        data = {name: v[:, i].copy() for i, name in enumerate(OUTPUT_NAMES)}
+        data["stiffness"] = self.stiffness
+        data["stress_leaf"] = v[:, N_SCALAR:N_SCALAR + n_leaf].copy()
+        data["gauge"] = v[:, N_SCALAR + n_leaf:].copy()
+        return Result(t=self.t if t is None else t, z=self.z if z is None else z, x=self.x,
+                      data=data, field=self.spring.stress_field(),
+                      contacts={"slip_m": self.slip, "stick": self.stick, "friction_N": self.friction})
 
 
 @dataclass
@@ -447,10 +479,11 @@ class LeafSpring:
     def _output_size(self) -> int:
         return N_SCALAR + self.n_leaves + self.n_gauges
 
-    def _outputs(self, state, ev) -> dict:
+    def _outputs(self, state, ev) -> np.ndarray:
+        """The outputs vector (``step_kernel`` layout) of the evaluation ``ev`` at ``state``."""
         out = np.zeros(self._output_size())
         beam_outputs(ev["raw"], state.u, state.energy, self._output_spec, out)
-        return self._named(out)
+        return out
 
     def _support_outputs(self, state, ev, out) -> None:
         """Seat force, frame loads at the eyes, shackle travel and friction work into the
@@ -479,7 +512,7 @@ class LeafSpring:
                      slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
                      tangent=(FrictionHistory.of(state), h),
                      jacobian=(lu, piv) if have_lu else None, jacobian_key=key,
-                     outputs=self._named(out), field_forces=(local, length))
+                     outputs=out, field_forces=(local, length))
 
     def _advance(self, state, h, z_end, x_end, quasi_static, depth=0):
         try:
@@ -516,11 +549,11 @@ class LeafSpring:
             raise ValueError(f"seat fore-aft position x = {x_end!r} m: must be finite")
         qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
         self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs)
-        return Outputs(self.state.outputs, self)
+        return Outputs(self._named(self.state.outputs), self)
 
     def outputs(self) -> dict:
         """Current outputs (SI), keys as docs/model_api.md (``stiffness`` included)."""
-        out = dict(self.state.outputs)
+        out = self._named(self.state.outputs)
         out["stiffness"] = self.stiffness()
         return out
 
@@ -530,63 +563,48 @@ class LeafSpring:
         return self.stress.field(local, length, self.nodal_displacements(self.state.u))
 
     # ------------------------------------------------------------------ experiments
-    def _record(self, samples, t, z, x, contacts):
-        data = {k: np.array([s[k] for s in samples]) for k in SCALAR_OUTPUTS}
-        data["stress_leaf"] = np.array([s["stress_leaf"] for s in samples]).reshape(len(samples), -1)
-        data["gauge"] = np.array([s["gauge"] for s in samples]).reshape(len(samples), -1)
-        return Result(t=np.asarray(t, float), z=np.asarray(z, float), x=np.asarray(x, float), data=data,
-                      field=self.stress_field(), contacts={k: np.array(v) for k, v in contacts.items()})
-
-    def _contact_sample(self, contacts):
-        c = self.state
-        contacts["slip_m"].append(c.contact_S.copy())
-        contacts["stick"].append(c.contact_stick.copy())
-        contacts["friction_N"].append(c.contact_f.copy())
-
     def quasi_static(self, path, increment: float = 0.5e-3) -> Result:
         """Static equilibria along the deflection path (m), visited in order, in steps
         of at most ``increment`` (m). The first sample is the current state."""
         path = [float(p) for p in np.atleast_1d(path)]
         if not (increment > 0 and np.isfinite(increment)):
             raise ValueError(f"increment = {increment!r} m: must be > 0")
-        samples, t, z, x = [self.outputs()], [self.t], [self.z], [self.x]
-        contacts = {"slip_m": [], "stick": [], "friction_N": []}
-        self._contact_sample(contacts)
+        legs, z0 = [], self.z
         for target in path:
-            z0 = self.z
-            n = int(np.ceil(abs(target - z0) / increment - 1e-9))
+            legs.append((z0, target, int(np.ceil(abs(target - z0) / increment - 1e-9))))
+            z0 = target
+        record = _Recorder(self, 1 + sum(n for _, _, n in legs))
+        record.sample()
+        for z0, target, n in legs:
+            h = max(abs(target - z0) / max(n, 1) / self.rig_rate, 1e-9)
             for k in range(1, n + 1):
-                zk = z0 + (target - z0) * k / n
-                h = max(abs(target - z0) / n / self.rig_rate, 1e-9)
-                self.step(h, zk, quasi_static=True)
-                samples.append(self.outputs())
-                t.append(self.t), z.append(self.z), x.append(self.x)
-                self._contact_sample(contacts)
-        return self._record(samples, t, z, x, contacts)
+                self.step(h, z0 + (target - z0) * k / n, quasi_static=True)
+                record.sample()
+        return record.result()
 
     def dynamic(self, t, z, x=None) -> Result:
-        """Prescribed seat motion z(t) (arrays in s and m, linear between samples);
-        ``z[0]`` must equal the current deflection. Generalized-α with inertia unless the
-        spring was made with quasi_static=True."""
+        """Prescribed seat motion z(t) [and fore-aft x(t) with seat_x_prescribed] (arrays
+        in s and m, linear between samples); ``z[0]`` must equal the current deflection.
+        Generalized-α with inertia unless the spring was made with quasi_static=True."""
         t = np.asarray(t, float)
         z = np.asarray(z, float)
         if t.ndim != 1 or t.shape != z.shape or len(t) < 2:
             raise ValueError(f"t and z must be 1-D arrays of the same length >= 2, got {t.shape} and {z.shape}")
+        if x is not None and np.shape(x) != t.shape:
+            raise ValueError(f"x must be a 1-D array as long as t ({t.shape}), got {np.shape(x)}")
         if abs(z[0] - self.z) > 1e-9:
             raise ValueError(f"z[0] = {z[0]!r} m must equal the current deflection {self.z!r} m "
                              f"(use quasi_static([z[0]]) first)")
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
         xs = None if x is None else np.asarray(x, float)
-        samples, xs_out = [self.outputs()], [self.x]
-        contacts = {"slip_m": [], "stick": [], "friction_N": []}
-        self._contact_sample(contacts)
+        record = _Recorder(self, len(t))
+        record.sample()
+        dt = np.diff(t).tolist()
         for k in range(1, len(t)):
-            self.step(t[k] - t[k - 1], z[k], None if xs is None else xs[k])
-            samples.append(self.outputs())
-            xs_out.append(self.x)
-            self._contact_sample(contacts)
-        return self._record(samples, t, z, xs_out, contacts)
+            self.step(dt[k - 1], z[k], None if xs is None else xs[k])
+            record.sample()
+        return record.result(t, z)
 
     def _modal_mass(self, keep):
         """Mass matrix of the kept unknowns (lumped) for ``modes``."""

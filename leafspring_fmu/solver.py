@@ -171,23 +171,24 @@ def profile_factor(ab, kl, ku, reach):
 
 
 @njit(cache=True)
-def profile_solve(ab, kl, ku, rhs):
-    """Solve with the factors of ``profile_factor``; returns a new vector."""
+def profile_solve(ab, kl, ku, reach, rhs):
+    """Solve with the factors of ``profile_factor`` (same ``reach``); returns a new vector."""
     n, ldab = ab.shape
     d = ku
     a = ab.reshape(-1)
     x = rhs.copy()
-    for k in range(n):                              # L y = b, unit lower
-        xk = x[k]
-        w = uint64(min(n - 1 - k, kl))
+    for k in range(n):                              # L y = b, unit lower, column k of L
+        xk = x[k]                                   # ends at row reach[k]
         col_k = uint64(k * ldab + d + 1)
         row = uint64(k + 1)
-        for m in range(w):
+        for m in range(uint64(reach[k] - k)):
             x[row + uint64(m)] -= a[col_k + uint64(m)] * xk
-    for k in range(n - 1, -1, -1):                  # U x = y, column by column
+    top = n - 1
+    for k in range(n - 1, -1, -1):                  # U x = y, column k of U starts at the
+        while top > 0 and reach[top - 1] >= k:      # first row whose reach gets to k
+            top -= 1
         x[k] /= a[uint64(k * ldab + d)]
         xk = x[k]
-        top = max(0, k - ku)
         col_k = uint64(k * ldab + d - k + top)      # a[col_k + m] = A[top + m, k]
         for m in range(uint64(k - top)):
             x[uint64(top) + uint64(m)] -= a[col_k + uint64(m)] * xk
@@ -217,10 +218,10 @@ def factor(band, weight, diag, kl, ku, reach):
 
 
 @njit(cache=True)
-def solve(lu, kl, ku, piv, rhs):
+def solve(lu, kl, ku, reach, piv, rhs):
     """Solve with the factors of ``factor``; returns a new vector."""
     if piv.shape[0] > 0 and piv[0] == 0:
-        return profile_solve(lu, kl, ku, rhs)
+        return profile_solve(lu, kl, ku, reach, rhs)
     return band_solve(lu, kl, ku, piv, rhs)
 
 
@@ -337,7 +338,7 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         last_a[:] = a
         last_ev, last_res = ev, res
         have_last = True
-        du = solve(lu, kl, ku, piv, -res)
+        du = solve(lu, kl, ku, reach, piv, -res)
         step_length = 1.0
         _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static)
     return NOT_CONVERGED, max_iter, ev, lu, piv, have_lu, norm, scale

@@ -174,5 +174,5 @@ def static_stiffness(u, h, system, history, seat_z):
     if not ok:
         return np.nan
     iz = seat_z - n
-    x = solve(lu, kl, ku, piv, np.ascontiguousarray(ev[2][:, iz]))
+    x = solve(lu, kl, ku, reach, piv, np.ascontiguousarray(ev[2][:, iz]))
     return ev[4][iz, iz] - np.dot(ev[3][iz], x)

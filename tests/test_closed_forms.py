@@ -309,6 +309,24 @@ def test_corotational_force_and_tangent_by_central_differences(balanced):
     np.testing.assert_allclose(local[:, 0], EA * (l - l0) / l0, rtol=1e-10)
 
 
+def test_corotational_residual_only_path_matches_the_full_one():
+    """The force-only path (Newton's residual evaluations) gives the forces of the path
+    with the tangent, damping forces included, and leaves the tangent empty."""
+    rng = np.random.default_rng(11)
+    n = 30
+    X0a, X0b, da, db, EA, kb, l0 = _random_elements(rng, n, balanced=False)
+    va, vb = rng.normal(0, 0.5, (n, 3)), rng.normal(0, 0.5, (n, 3))
+    full = corotational(X0a, X0b, da, db, EA, kb, va, vb, 2e-4, 3e3, True)
+    lean = corotational(X0a, X0b, da, db, EA, kb, va, vb, 2e-4, 3e3, False)
+    np.testing.assert_allclose(lean[0], full[0], rtol=1e-12, atol=1e-12 * np.abs(full[0]).max())
+    np.testing.assert_array_equal(lean[2], full[2])
+    np.testing.assert_array_equal(lean[3], full[3])
+    assert lean[1].shape == (0, 6, 6)
+    # the damping forces are there: without velocities the forces differ
+    still = corotational(X0a, X0b, da, db, EA, kb, 0 * va, 0 * vb, 2e-4, 3e3, False)[0]
+    assert np.abs(still - lean[0]).max() > 1e-3 * np.abs(lean[0]).max()
+
+
 def test_corotational_rigid_body_motion_is_stress_free():
     rng = np.random.default_rng(7)
     n = 10

@@ -713,7 +713,7 @@ class ModalLeafSpring(LeafSpring):
         out[STRESS:STRESS + 3] = vm[h, j], self.halves.leaf[h] + 1, self._node_x0[h, j]
         out[N_SCALAR:N_SCALAR + self.n_leaves] = per_leaf
         out[N_SCALAR + self.n_leaves:] = np.einsum("gp,gp->g", ev["local"][self._g_half], self._g_vec)
-        return self._named(out)
+        return out
 
     def stress_field(self) -> ModalStressField:
         """The 3D von Mises field of the current state (modal stress recovery) with the

@@ -23,7 +23,7 @@ from .errors import ConvergenceError, DesignError
 from .friction import MODEL_CODES
 from .geometry import build_mesh
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, GeneralizedAlpha
-from .step_kernel import (N_SCALAR, OUTPUT_NAMES, advance, beam_outputs, commit_history,
+from .step_kernel import (N_SCALAR, OUTPUT_NAMES, advance, beam_outputs, commit_history, run,
                           static_stiffness, support_outputs)
 from .stress import StressRecovery
 
@@ -117,21 +117,26 @@ class _Recorder:
     """The samples of a run on ``spring``, into preallocated arrays (n samples)."""
 
     def __init__(self, spring: "LeafSpring", n: int):
-        self.spring, self.k = spring, 0
+        self.spring = spring
         n_c = len(spring.mesh.contact_slave)
         self.vectors = np.empty((n, spring._output_size()))
         self.stiffness, self.t, self.z, self.x = (np.empty(n) for _ in range(4))
         self.slip, self.friction = np.empty((n, n_c)), np.empty((n, n_c))
         self.stick = np.empty((n, n_c), dtype=bool)
 
-    def sample(self) -> None:
-        """Record the spring's current state."""
-        spring, st, k = self.spring, self.spring.state, self.k
+    @property
+    def arrays(self) -> tuple:
+        """The arrays in the order of ``step_kernel.run``'s record."""
+        return (self.vectors, self.stiffness, self.t, self.z, self.x, self.slip, self.stick,
+                self.friction)
+
+    def sample(self, k: int) -> None:
+        """Record the spring's current state as sample k."""
+        spring, st = self.spring, self.spring.state
         self.vectors[k] = st.outputs
         self.stiffness[k] = spring.stiffness()
         self.t[k], self.z[k], self.x[k] = st.t, st.u[spring.dofs.seat_z], st.u[spring.dofs.seat_x]
         self.slip[k], self.stick[k], self.friction[k] = st.contact_S, st.contact_stick, st.contact_f
-        self.k += 1
 
     def result(self, t=None, z=None) -> "Result":
         """The Result; t, z: the prescribed times and deflections, if the run had them."""
@@ -573,14 +578,11 @@ class LeafSpring:
         for target in path:
             legs.append((z0, target, int(np.ceil(abs(target - z0) / increment - 1e-9))))
             z0 = target
-        record = _Recorder(self, 1 + sum(n for _, _, n in legs))
-        record.sample()
+        h, z = [0.0], [self.z]
         for z0, target, n in legs:
-            h = max(abs(target - z0) / max(n, 1) / self.rig_rate, 1e-9)
-            for k in range(1, n + 1):
-                self.step(h, z0 + (target - z0) * k / n, quasi_static=True)
-                record.sample()
-        return record.result()
+            h += [max(abs(target - z0) / max(n, 1) / self.rig_rate, 1e-9)] * n
+            z += [z0 + (target - z0) * k / n for k in range(1, n + 1)]
+        return self._run(np.array(h), np.array(z), None, quasi_static=True)
 
     def dynamic(self, t, z, x=None) -> Result:
         """Prescribed seat motion z(t) [and fore-aft x(t) with seat_x_prescribed] (arrays
@@ -597,14 +599,64 @@ class LeafSpring:
                              f"(use quasi_static([z[0]]) first)")
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
-        xs = None if x is None else np.asarray(x, float)
-        record = _Recorder(self, len(t))
-        record.sample()
-        dt = np.diff(t).tolist()
-        for k in range(1, len(t)):
-            self.step(dt[k - 1], z[k], None if xs is None else xs[k])
-            record.sample()
-        return record.result(t, z)
+        return self._run(np.concatenate([[0.0], np.diff(t)]), z,
+                         None if x is None else np.asarray(x, float), self.quasi_static_mode, t)
+
+    def _run(self, h, z, x, quasi_static, t=None) -> Result:
+        """A run from the current state (sample 0) through samples 1… reached by steps
+        of h[k] (s) with the seat at z[k] [and x[k]] (arrays (n,)), recorded."""
+        lo, hi = -self.design.rebound_limit, self.design.jounce_limit
+        bad = np.flatnonzero(~(np.isfinite(z) & (z >= lo) & (z <= hi)))
+        if len(bad):
+            raise ValueError(f"seat deflection z[{bad[0]}] = {z[bad[0]]!r} m: allowed range "
+                             f"[{lo:g}, {hi:g}] m (the design's rebound and jounce limits)")
+        if x is not None and not np.all(np.isfinite(x)):
+            raise ValueError("seat fore-aft positions x must be finite")
+        if x is None:
+            x = np.full(len(h), self.x if self.seat_x_prescribed else 0.0)
+        record = _Recorder(self, len(h))
+        record.sample(0)
+        self._run_steps(record, h, z, x, quasi_static)
+        return record.result(t, None if t is None else z)
+
+    def _run_steps(self, record, h, z, x, quasi_static) -> None:
+        """Steps 1… of ``_run`` in the compiled loop (``step_kernel.run``); a step that
+        does not converge there is cut in Python (``step``)."""
+        k, n, qs = 1, len(h), bool(quasi_static)
+        while k < n:
+            st = self.state
+            key = (True, 0.0) if qs else (False, float(h[k]))
+            have_lu = st.jacobian is not None and st.jacobian_key == key
+            lu, piv = st.jacobian if have_lu else self._no_factors
+            carried = (st.u, st.v, st.a, st.f0, st.dudz, st.energy, st.t, self._history(st),
+                       *st.field_forces)
+            k_next, failed, carried, jacobian, before, h_last = run(
+                k, h, z, x, qs, carried, (lu, piv, have_lu, key[1]), self._control[qs],
+                self._system(st), self._output_spec, record.arrays)
+            if k_next > k:
+                self.state = self._state_of(carried, jacobian, before, h_last, qs,
+                                            record.vectors[k_next - 1], record.stiffness[k_next - 1])
+            k = k_next
+            if failed:
+                self.step(h[k], z[k], x[k], quasi_static=qs)         # cuts the step
+                record.sample(k)
+                k += 1
+
+    def _state_of(self, carried, jacobian, before, h, quasi_static, outputs, stiffness) -> State:
+        """The State after ``step_kernel.run``."""
+        u, v, a, f0, dudz, energy, t, history, local, length = carried
+        lu, piv, have_lu, _ = jacobian
+        f, S, stick, elem, slider = history
+        f_b, S_b, stick_b, elem_b, slider_b = before
+        return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
+                     contact_elem=elem, slider_f=float(slider[0]), slider_S=float(slider[1]),
+                     slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
+                     stiffness=float(stiffness),
+                     tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, float(slider_b[0]),
+                                              float(slider_b[1]), bool(slider_b[2] > 0.5)), h),
+                     jacobian=(lu, piv) if have_lu else None,
+                     jacobian_key=(True, 0.0) if quasi_static else (False, h),
+                     outputs=outputs.copy(), field_forces=(local, length))
 
     def _modal_mass(self, keep):
         """Mass matrix of the kept unknowns (lumped) for ``modes``."""

@@ -176,3 +176,42 @@ def static_stiffness(u, h, system, history, seat_z):
     iz = seat_z - n
     x = solve(lu, kl, ku, reach, piv, np.ascontiguousarray(ev[2][:, iz]))
     return ev[4][iz, iz] - np.dot(ev[3][iz], x)
+
+
+@njit(cache=True)
+def run(k0, h, z, x, quasi_static, carried, jacobian, control, system, spec, record):
+    """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
+    sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),
+    and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
+    z, x (n,), slip, stick, friction force (n, n_c)).
+
+    carried = (u, v, a, f0, du/dz, energy, t, history, local forces, lengths) at sample
+    k0 − 1; jacobian = (lu, piv, have_lu, step size it is for); control, system, spec as
+    ``advance``. Stops after the last sample, at a step that does not converge (for
+    Python to cut it) or after a step that moved a contact to another segment (the
+    system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
+    the history and size of the last step)."""
+    u, v, a, f0, dudz, energy, t, history, local, length = carried
+    lu, piv, have_lu, h_lu = jacobian
+    outputs, stiffness, t_rec, z_rec, x_rec, slip, stick, friction = record
+    idx = spec[0]
+    before, h_last = history, 0.0
+    for k in range(k0, h.shape[0]):
+        keep = have_lu and (quasi_static or h[k] == h_lu)
+        r = advance(u, v, a, f0, dudz, energy, z[k], x[k], h[k], quasi_static, control, lu, piv,
+                    keep, system, history, spec)
+        if r[0] != CONVERGED:
+            return (k, True, (u, v, a, f0, dudz, energy, t, history, local, length),
+                    (lu, piv, have_lu, h_lu), before, h_last)
+        u, v, a, f0, dudz, lu, piv, have_lu = r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]
+        before, history, h_last, h_lu = history, (r[12], r[13], r[14], r[15], r[16]), h[k], h[k]
+        energy, t, local, length = r[17], t + h[k], r[19], r[20]
+        outputs[k] = r[18]
+        stiffness[k] = static_stiffness(u, h[k], system, before, idx[SEAT_Z])
+        t_rec[k], z_rec[k], x_rec[k] = t, u[idx[SEAT_Z]], u[idx[SEAT_X]]
+        friction[k], slip[k], stick[k] = history[0], history[1], history[2]
+        if np.any(history[3] != before[3]):
+            return (k + 1, False, (u, v, a, f0, dudz, energy, t, history, local, length),
+                    (lu, piv, have_lu, h_lu), before, h_last)
+    return (h.shape[0], False, (u, v, a, f0, dudz, energy, t, history, local, length),
+            (lu, piv, have_lu, h_lu), before, h_last)

@@ -771,6 +771,11 @@ class ModalLeafSpring(LeafSpring):
                 if lu.ok else float("nan"))
 
     # ------------------------------------------------------------------ stepping
+    def _run_steps(self, record, h, z, x, quasi_static) -> None:
+        for k in range(1, len(h)):
+            self.step(h[k], z[k], x[k], quasi_static=quasi_static)
+            record.sample(k)
+
     def _try_step(self, state, h, z_end, x_end, quasi_static):
         """One step in Python on this structure's Newton; the new State."""
         u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 from .beam import corotational
 from .contact import _contact_kernel
@@ -159,6 +159,33 @@ class BandedAssembler:
         return band
 
 
+def scatter_targets(dofs: np.ndarray, n: int, kl: int, ku: int, nk: int) -> np.ndarray:
+    """Where each entry of element blocks on ``dofs`` (m, p) goes in the flat matrix
+    buffer of ``assemble_system`` = [band (n, kl+ku+1) | K_uk (n, nk) | K_ku (nk, n) |
+    K_kk (nk, nk)], all C order: (m, p, p) indices."""
+    i, j = dofs[:, :, None], dofs[:, None, :]
+    ldab = kl + ku + 1
+    band = n * ldab
+    return np.where(i < n, np.where(j < n, j * ldab + ku + i - j, band + i * nk + j - n),
+                    np.where(j < n, band + n * nk + (i - n) * n + j,
+                             band + 2 * n * nk + (i - n) * nk + j - n)).astype(np.int64)
+
+
+@njit(cache=True)
+def _scatter_mapped(dofs, f, K, targets, R, buf, with_tangent):
+    """Add element blocks f (m, p) into R and K (m, p, p) into the flat matrix buffer at
+    their ``scatter_targets`` (the tangent only if ``with_tangent``)."""
+    m, p = dofs.shape
+    for e in range(m):
+        for a in range(p):
+            R[dofs[e, a]] += f[e, a]
+    if with_tangent:
+        for e in range(m):
+            for a in range(p):
+                for b in range(p):
+                    buf[uint64(targets[e, a, b])] += K[e, a, b]
+
+
 @njit(cache=True)
 def _gather(u, dofs):
     """u[dofs] for a (m, p) index array."""
@@ -175,10 +202,11 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
                     model, slider, sstate, smu, n, kl, ku, nk, with_tangent=True):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
 
-    beam, link: (dofs (m, 6), X0a, X0b, EA, kb) of the leaf elements and the shackle link
-    (m = 0 without); contact: (X0 (n_c, 3, 2), offsets, dofs (n_c, 9), arc0, len0, side);
-    cstate: committed (f, S, stick); cparams: [k, e, k_lin, c, ramp, k_t, v_s, v_t];
-    cmu: (μ_s, μ_d) arrays; slider: dofs (2,) or (0,); sstate: (f, S, stick); smu: (μ_s, μ_d).
+    beam, link: (dofs (m, 6), X0a, X0b, EA, kb, scatter targets) of the leaf elements and
+    the shackle link (m = 0 without); contact: (X0 (n_c, 3, 2), offsets, dofs (n_c, 9),
+    arc0, len0, side, scatter targets); cstate: committed (f, S, stick); cparams: [k, e,
+    k_lin, c, ramp, k_t, v_s, v_t]; cmu: (μ_s, μ_d) arrays; slider: (dofs (2,) or (0,),
+    scatter targets); sstate: (f, S, stick); smu: (μ_s, μ_d). Targets: ``scatter_targets``.
     c_factor = ∂u̇/∂u of the integrator (0 quasi-statically). Without ``with_tangent``
     only the residual is assembled (band and couplings stay zero, and cost nothing).
     Returns the tuple
@@ -188,22 +216,24 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
     n_all = u.shape[0]
     R = np.zeros(n_all)
     m = n if with_tangent else 0
-    band = np.zeros((m, kl + ku + 1))
-    K_uk = np.zeros((m, nk))
-    K_ku = np.zeros((nk if with_tangent else 0, m))
-    K_kk = np.zeros((nk, nk) if with_tangent else (0, 0))
-    dofs, X0a, X0b, EA, kb = beam
+    ldab = kl + ku + 1
+    buf = np.zeros(m * ldab + 2 * m * nk + (nk * nk if with_tangent else 0))
+    band = buf[:m * ldab].reshape((m, ldab))
+    K_uk = buf[m * ldab:m * (ldab + nk)].reshape((m, nk))
+    K_ku = buf[m * (ldab + nk):m * (ldab + 2 * nk)].reshape((nk if with_tangent else 0, m))
+    K_kk = buf[m * (ldab + 2 * nk):].reshape((nk, nk) if with_tangent else (0, 0))
+    dofs, X0a, X0b, EA, kb, targets = beam
     U = _gather(u, dofs)
     V = _gather(v, dofs)
     f_e, K_e, local, length = corotational(X0a, X0b, U[:, :3], U[:, 3:], EA, kb,
                                            V[:, :3], V[:, 3:], beta_d, c_factor, with_tangent)
-    _scatter(dofs, f_e, K_e, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent)
-    ldofs, lX0a, lX0b, lEA, lkb = link
+    _scatter_mapped(dofs, f_e, K_e, targets, R, buf, with_tangent)
+    ldofs, lX0a, lX0b, lEA, lkb, ltargets = link
     if ldofs.shape[0] > 0:
         Ul = _gather(u, ldofs)
         f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb)
-        _scatter(ldofs, f_l, K_l, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent)
-    X0c, offc, dofs_c, arc0, len0, side = contact
+        _scatter_mapped(ldofs, f_l, K_l, ltargets, R, buf, with_tangent)
+    X0c, offc, dofs_c, arc0, len0, side, ctargets = contact
     f_old, S_old, stick_old = cstate
     fc, Kc, Cc, gap, Fn, S, ft, stick, xi = _contact_kernel(
         X0c, _gather(u, dofs_c), _gather(v, dofs_c), offc, side, arc0, len0,
@@ -211,14 +241,15 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
         cmu[0], cmu[1], model, cparams[5], cparams[6], cparams[7], dt, with_tangent)
     if c_factor != 0.0 and with_tangent:
         Kc = Kc + c_factor * Cc
-    _scatter(dofs_c, fc, Kc, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent)
+    _scatter_mapped(dofs_c, fc, Kc, ctargets, R, buf, with_tangent)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
-    if slider.shape[0] > 0:
-        rx, rz = slider[0], slider[1]
+    sdofs, stargets = slider
+    if sdofs.shape[0] > 0:
+        rx, rz = sdofs[0], sdofs[1]
         fs, Ks, s_ft, s_S, s_stick, s_N = joints_slider(
             u[rx], u[rz], sstate[0], sstate[1], sstate[2] > 0.5, smu[0], smu[1], model,
             cparams[5], dt, cparams[6], cparams[7], v[rz], beta_d, c_factor)
-        _scatter(slider.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2),
-                 n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent)
+        _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2), stargets, R,
+                        buf, with_tangent)
     return (R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
             s_ft, s_S, s_stick, s_N)

@@ -196,24 +196,28 @@ def profile_solve(ab, kl, ku, reach, rhs):
 
 
 @njit(cache=True)
-def _weighted(band, weight, diag, kl, ku):
-    """weight·band + diag(diag) as a new band."""
-    jac = weight * band
-    for i in range(jac.shape[0]):
-        jac[i, ku] += diag[i]
-    return jac
+def factor(band, weight, diag, kl, ku, reach):
+    """LU factors of weight·band + diag(diag) without pivoting, in place of ``band``
+    (n, kl+ku+1). Returns (factors, pivots, ok); pivots[0] == 0 marks unpivoted factors
+    (LAPACK's are 1-based). ok False: the matrix needs pivoting and ``band`` is spoilt;
+    ``pivoted_factor`` of the matrix assembled again does it."""
+    for i in range(band.shape[0]):
+        for j in range(band.shape[1]):
+            band[i, j] *= weight
+        band[i, ku] += diag[i]
+    return band, np.zeros(band.shape[0], dtype=np.int32), profile_factor(band, kl, ku, reach)
 
 
 @njit(cache=True)
-def factor(band, weight, diag, kl, ku, reach):
-    """LU factors of weight·band + diag(diag) (band (n, ldab) stays intact): without
-    pivoting where that is safe, else LAPACK's pivoted LU. Returns (factors, pivots, ok);
-    pivots[0] == 0 marks the unpivoted factors (LAPACK's pivots are 1-based)."""
+def pivoted_factor(band, weight, diag, kl, ku):
+    """LAPACK's pivoted LU of weight·band + diag(diag) (band intact). Returns (factors,
+    pivots, ok)."""
+    lu = lapack_band(band, kl)
+    for i in range(band.shape[0]):
+        for j in range(kl, lu.shape[1]):
+            lu[i, j] *= weight
+        lu[i, kl + ku] += diag[i]
     piv = np.zeros(band.shape[0], dtype=np.int32)
-    lu = _weighted(band, weight, diag, kl, ku)
-    if profile_factor(lu, kl, ku, reach):
-        return lu, piv, True
-    lu = lapack_band(_weighted(band, weight, diag, kl, ku), kl)
     return lu, piv, band_factor(lu, kl, ku, piv) == 0
 
 
@@ -322,10 +326,14 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
             if ev[1].shape[0] == 0:
                 ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
                                      cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, True)
-            if quasi_static:
-                lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
-            else:
-                lu, piv, ok = factor(ev[1], 1.0 - alpha_f, mass_coef * mass, kl, ku, reach)
+            weight = 1.0 if quasi_static else 1.0 - alpha_f
+            diag = np.zeros(n) if quasi_static else mass_coef * mass
+            lu, piv, ok = factor(ev[1], weight, diag, kl, ku, reach)     # the band is spent
+            if not ok:
+                band = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
+                                       cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
+                                       True)[1]
+                lu, piv, ok = pivoted_factor(band, weight, diag, kl, ku)
             if not ok:
                 return SINGULAR, it, ev, lu, piv, False, norm, scale
             have_lu = True

@@ -13,7 +13,7 @@ from numba import njit
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
 from .assembly import assemble_system
-from .solver import CONVERGED, factor, newmark_predict, newton_solve, solve
+from .solver import CONVERGED, factor, newmark_predict, newton_solve, pivoted_factor, solve
 from .stress import summarise
 
 OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -171,6 +171,11 @@ def static_stiffness(u, h, system, history, seat_z):
                          (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl,
                          ku, nk, True)
     lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
+    if not ok:                                      # needs pivoting: K_uu again
+        band = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
+                               (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu,
+                               n, kl, ku, nk, True)[1]
+        lu, piv, ok = pivoted_factor(band, 1.0, np.zeros(n), kl, ku)
     if not ok:
         return np.nan
     iz = seat_z - n

@@ -35,8 +35,11 @@ Z0, AMPLITUDE, FREQUENCY = 0.03, 3e-3, 5.0     # m, m, Hz: around a static prelo
 
 
 def seat_motion(n):
+    """z (m) at the n + 1 communication points: from rest at the bottom of the stroke, as
+    a rig starts (a sine from its zero crossing starts with an impact that rings the
+    contact modes for a few hundred steps)."""
     t = np.arange(n + 1) * H
-    return Z0 + AMPLITUDE * np.sin(2 * np.pi * FREQUENCY * t)
+    return Z0 - AMPLITUDE * np.cos(2 * np.pi * FREQUENCY * t)
 
 
 def time_api(design, z):
@@ -106,7 +109,7 @@ def time_layer(path, z):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--design", default="taper-4leaf")
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--repeat", type=int, default=4)
     args = parser.parse_args(argv)
     z = seat_motion(args.steps)

@@ -18,46 +18,71 @@ from leafspring_fmu import LeafSpring
 PRELOAD = 0.05003
 
 
-def timed(fn):
-    w0, c0 = time.perf_counter(), time.process_time()
-    out = fn()
-    return out, time.perf_counter() - w0, time.process_time() - c0
+def timed(fn, repeat):
+    """Fastest of ``repeat`` runs of fn (wall and process CPU time, s) and its result."""
+    best = (np.inf, np.inf)
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        best = min(best, (time.perf_counter() - w0, time.process_time() - c0))
+    return out, best[0], best[1]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated time of the dynamic run (s)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each case; the fastest counts")
     args = parser.parse_args()
     spring = LeafSpring("taper-4leaf")
-    spring.quasi_static([PRELOAD], increment=1e-3)
     dt = 1e-3
     n = int(round(args.seconds / dt))
     t = np.arange(n + 1) * dt
-    z = PRELOAD + 0.009 * np.sin(2 * np.pi * 3.0 * t)
+    # from rest at the bottom of the stroke, as a rig starts (a sine from its zero crossing
+    # would start with an impact at 0.17 m/s that rings the contact modes for ~0.3 s)
+    z = PRELOAD - 0.009 * np.cos(2 * np.pi * 3.0 * t)
+    spring.quasi_static([z[0]], increment=1e-3)
     warm = LeafSpring("taper-4leaf")                       # JIT warm-up outside the timing
-    warm.quasi_static([PRELOAD], increment=5e-3)
-    warm.dynamic(t[:20], z[:20] - z[0] + PRELOAD)
-    # ramp into the sine smoothly: start at the preload with the sine's phase 0
+    warm.quasi_static([z[0]], increment=5e-3)
+    warm.dynamic(t[:20], z[:20])
+    warm.step(dt, z[20])
+    warm.stiffness()
     state = spring.get_state()
-    _, wall_dyn, cpu_dyn = timed(lambda: spring.dynamic(t, z))
-    spring.set_state(state)
 
-    def steps_only():
-        for k in range(1, n + 1):
-            spring.step(dt, z[k])
-    _, wall_step, cpu_step = timed(steps_only)
+    def from_start(fn):
+        def run():
+            spring.set_state(state)
+            return fn()
+        return run
+
+    def steps(read_stiffness):
+        def run():
+            for k in range(1, n + 1):
+                out = spring.step(dt, z[k])
+                if read_stiffness:
+                    out["stiffness"]
+        return run
+    _, wall_dyn, cpu_dyn = timed(from_start(lambda: spring.dynamic(t, z)), args.repeat)
+    _, wall_step, cpu_step = timed(from_start(steps(False)), args.repeat)
+    _, wall_stk, cpu_stk = timed(from_start(steps(True)), args.repeat)
     qs = LeafSpring("taper-4leaf")
-    res, wall_qs, cpu_qs = timed(lambda: qs.quasi_static([0.132, 0.0], increment=0.5e-3))
+    qs_state = qs.get_state()
+    res, wall_qs, cpu_qs = timed(lambda: (qs.set_state(qs_state),
+                                          qs.quasi_static([0.132, 0.0], increment=0.5e-3))[1],
+                                 args.repeat)
     print(json.dumps({
         "benchmark": "core model, taper-4leaf",
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "load_avg_1min": os.getloadavg()[0]},
-        "dynamic": {"dt_s": dt, "steps": n, "case": "±9 mm at 3 Hz about 50.03 mm",
+        "dynamic": {"dt_s": dt, "steps": n, "case": "±9 mm at 3 Hz about 50.03 mm, from rest",
+                    "repeat": args.repeat,
                     "us_per_step_dynamic_call": 1e6 * wall_dyn / n,
                     "us_per_step_dynamic_call_cpu": 1e6 * cpu_dyn / n,
                     "us_per_step_step_only": 1e6 * wall_step / n,
                     "us_per_step_step_only_cpu": 1e6 * cpu_step / n,
-                    "real_time_factor": dt * n / wall_step,
+                    "us_per_step_step_and_stiffness": 1e6 * wall_stk / n,
+                    "real_time_factor_dynamic_call": dt * n / wall_dyn,
+                    "note": "dynamic() records every output incl. the static stiffness of each "
+                            "sample; step() computes the stiffness only when it is read",
                     "target_us_per_step": 200.0, "goal_us_per_step": 50.0},
         "quasi_static_stroke": {"path_mm": [0, 132, 0], "increment_mm": 0.5, "steps": len(res.z) - 1,
                                 "wall_s": wall_qs, "cpu_s": cpu_qs},

@@ -106,6 +106,11 @@ class LeafSpringSlave(Fmi2Slave):
         self._parameters_dirty = False  # parameters changed since the last step
         for v in self._variables:
             self._register(v)
+        # the hot path of fmi2GetReal/fmi2SetReal (every output and input at every step):
+        # the getters and setters by value reference
+        self._real_getters = {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}
+        self._real_setters = {vr: var.setter for vr, var in self.vars.items()
+                              if isinstance(var, Real) and var.setter is not None}
 
     # ------------------------------------------------------------------ variables
 
@@ -176,7 +181,12 @@ class LeafSpringSlave(Fmi2Slave):
     @_never_raise(lambda vrs: [math.nan] * len(vrs))
     def get_real(self, vrs):
         self._follow_inputs(vrs)
-        return Fmi2Slave.get_real(self, vrs)
+        getters = self._real_getters
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except KeyError:
+            bad = [vr for vr in vrs if vr not in getters]
+            raise TypeError(f"valueReference {bad[0]} is not a Real variable of this FMU") from None
 
     @_never_raise(lambda vrs: [0] * len(vrs))
     def get_integer(self, vrs):
@@ -185,7 +195,14 @@ class LeafSpringSlave(Fmi2Slave):
 
     get_boolean = _never_raise(lambda vrs: [False] * len(vrs))(Fmi2Slave.get_boolean)
     get_string = _never_raise(lambda vrs: [""] * len(vrs))(Fmi2Slave.get_string)
-    set_real = _never_raise(_nothing)(Fmi2Slave.set_real)
+    @_never_raise(_nothing)
+    def set_real(self, vrs, values):
+        setters = self._real_setters
+        for vr, value in zip(vrs, values):
+            setter = setters.get(vr)
+            if setter is None:
+                raise TypeError(f"valueReference {vr} is not a Real input or parameter of this FMU")
+            setter(value)
     set_integer = _never_raise(_nothing)(Fmi2Slave.set_integer)
     set_boolean = _never_raise(_nothing)(Fmi2Slave.set_boolean)
     set_string = _never_raise(_nothing)(Fmi2Slave.set_string)

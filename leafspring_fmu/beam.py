@@ -36,10 +36,7 @@ def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_facto
     K = np.zeros((n if with_tangent else 0, 6, 6))
     fl = np.empty((n, 3))
     lengths = np.empty(n)
-    r = np.zeros(6)
-    zv = np.zeros(6)
-    B = np.zeros((3, 6))
-    KB = np.zeros((3, 6))
+    T = (0, 1, 3, 4)                            # translational DOFs; θ_a, θ_b are 2 and 5
     for e in range(n):
         e0x, e0z = X0b[e, 0] - X0a[e, 0], X0b[e, 1] - X0a[e, 1]
         ex, ez = e0x + db[e, 0] - da[e, 0], e0z + db[e, 1] - da[e, 1]
@@ -48,56 +45,44 @@ def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_facto
         c, s = ex / l, ez / l
         alpha = np.arctan2(e0x * ez - e0z * ex, e0x * ex + e0z * ez)
         t1, t2 = da[e, 2] - alpha, db[e, 2] - alpha
-        N = EA[e] * (l - l0) / l0
-        Ma = kb[e, 0, 0] * t1 + kb[e, 0, 1] * t2
-        Mb = kb[e, 1, 0] * t1 + kb[e, 1, 1] * t2
+        ka = EA[e] / l0
+        k11, k12, k22 = kb[e, 0, 0], kb[e, 0, 1], kb[e, 1, 1]
+        N = ka * (l - l0)
+        Ma = k11 * t1 + k12 * t2
+        Mb = kb[e, 1, 0] * t1 + k22 * t2
         fl[e, 0], fl[e, 1], fl[e, 2] = N, Ma, Mb
         lengths[e] = l
-        if not with_tangent:
-            # f = Bᵀ[N, M_a, M_b] written out, with the damping forces of the rates B·ḋ
-            if va is not None:
-                dvx, dvz = vb[e, 0] - va[e, 0], vb[e, 1] - va[e, 1]
-                zr = (c * dvz - s * dvx) / l
-                N += beta_d * EA[e] / l0 * (c * dvx + s * dvz)
-                r1, r2 = va[e, 2] - zr, vb[e, 2] - zr
-                Ma, Mb = (Ma + beta_d * (kb[e, 0, 0] * r1 + kb[e, 0, 1] * r2),
-                          Mb + beta_d * (kb[e, 1, 0] * r1 + kb[e, 1, 1] * r2))
-            q = (Ma + Mb) / l
-            f[e, 0], f[e, 1], f[e, 2] = -c * N - s * q, -s * N + c * q, Ma
-            f[e, 3], f[e, 4], f[e, 5] = c * N + s * q, s * N - c * q, Mb
-            continue
-        r[0], r[1], r[3], r[4] = -c, -s, c, s
-        zv[0], zv[1], zv[3], zv[4] = s, -c, -s, c
-        for j in range(6):
-            B[0, j] = r[j]
-            B[1, j] = -zv[j] / l
-            B[2, j] = -zv[j] / l
-        B[1, 2] += 1.0
-        B[2, 5] += 1.0
-        ka = EA[e] / l0
-        gN = N / l
-        gM = (Ma + Mb) / (l * l)
-        for j in range(6):                      # K_l·B, rows: axial, bending a, bending b
-            KB[0, j] = ka * B[0, j]
-            KB[1, j] = kb[e, 0, 0] * B[1, j] + kb[e, 0, 1] * B[2, j]
-            KB[2, j] = kb[e, 1, 0] * B[1, j] + kb[e, 1, 1] * B[2, j]
-        Nd, Mad, Mbd, kd = N, Ma, Mb, 1.0
+        # f = Bᵀ[N, M_a, M_b] written out, with the damping forces of the rates B·ḋ
+        Nd, Mad, Mbd = N, Ma, Mb
         if va is not None:
-            # damping: local deformation rates B·ḋ through the local stiffness
-            r0 = r1 = r2 = 0.0
-            for j in range(3):
-                r0 += B[0, j] * va[e, j] + B[0, j + 3] * vb[e, j]
-                r1 += B[1, j] * va[e, j] + B[1, j + 3] * vb[e, j]
-                r2 += B[2, j] * va[e, j] + B[2, j + 3] * vb[e, j]
-            Nd += beta_d * ka * r0
-            Mad += beta_d * (kb[e, 0, 0] * r1 + kb[e, 0, 1] * r2)
-            Mbd += beta_d * (kb[e, 1, 0] * r1 + kb[e, 1, 1] * r2)
-            kd += c_factor * beta_d
-        for i in range(6):
-            f[e, i] = B[0, i] * Nd + B[1, i] * Mad + B[2, i] * Mbd
-            for j in range(i, 6):
-                kij = (kd * (B[0, i] * KB[0, j] + B[1, i] * KB[1, j] + B[2, i] * KB[2, j])
-                       + gN * zv[i] * zv[j] + gM * (r[i] * zv[j] + zv[i] * r[j]))
-                K[e, i, j] = kij
-                K[e, j, i] = kij
+            dvx, dvz = vb[e, 0] - va[e, 0], vb[e, 1] - va[e, 1]
+            zr = (c * dvz - s * dvx) / l
+            r1, r2 = va[e, 2] - zr, vb[e, 2] - zr
+            Nd += beta_d * ka * (c * dvx + s * dvz)
+            Mad += beta_d * (k11 * r1 + k12 * r2)
+            Mbd += beta_d * (kb[e, 1, 0] * r1 + k22 * r2)
+        q = (Mad + Mbd) / l
+        f[e, 0], f[e, 1], f[e, 2] = -c * Nd - s * q, -s * Nd + c * q, Mad
+        f[e, 3], f[e, 4], f[e, 5] = c * Nd + s * q, s * Nd - c * q, Mbd
+        if not with_tangent:
+            continue
+        # K = kd·BᵀK_l B + (N/l)·z zᵀ + ((M_a + M_b)/l²)·(r zᵀ + z rᵀ), written out on the
+        # translational entries of r and z (kb symmetric)
+        kd = 1.0 + c_factor * beta_d if va is not None else 1.0
+        r4 = (-c, -s, c, s)
+        z4 = (s, -c, -s, c)
+        g_zz = kd * (k11 + 2.0 * k12 + k22) / (l * l) + N / l
+        g_rz = (Ma + Mb) / (l * l)
+        ga, gb = -kd * (k11 + k12) / l, -kd * (k12 + k22) / l
+        for a in range(4):
+            i = T[a]
+            for b in range(a, 4):
+                kij = kd * ka * r4[a] * r4[b] + g_zz * z4[a] * z4[b] + g_rz * (r4[a] * z4[b] + z4[a] * r4[b])
+                K[e, i, T[b]] = kij
+                K[e, T[b], i] = kij
+            K[e, i, 2] = K[e, 2, i] = ga * z4[a]
+            K[e, i, 5] = K[e, 5, i] = gb * z4[a]
+        K[e, 2, 2] = kd * k11
+        K[e, 2, 5] = K[e, 5, 2] = kd * k12
+        K[e, 5, 5] = kd * k22
     return f, K, fl, lengths

@@ -6,7 +6,10 @@ in the same run; prints JSON.
 Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared).
 
 - ``api_step_us``: ``LeafSpring.step`` and reading its outputs, same z(t).
-- ``fmu_step_us``: setReal(z, vz) + doStep + getReal(all outputs) through the FMU;
+- ``fmu_step_us``: fmi2SetReal(z, vz) + fmi2DoStep + fmi2GetReal(all outputs) through
+  the FMU, called as a C master calls them (value-reference and value buffers made once;
+  fmpy's list-converting ``getReal``/``setReal`` would add the cost of making them at
+  every call, a cost of a Python master, not of the FMU);
   ``fmu_model_step_us`` the part of it spent inside ``LeafSpring.step`` (outputs the
   model computes when first read, such as ``stiffness``, fall outside it).
 - ``fmu_layer_us``: the same FMU loop with the model's step replaced by a stub that
@@ -23,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference
 
 from leafspring_fmu import LeafSpring, build_fmu
 
@@ -43,12 +46,13 @@ def seat_motion(n):
 
 
 def time_api(design, z):
-    """Direct API: step, then read every output (as the FMU loop reads all of them)."""
+    """Direct API: step, then read every output (as the FMU loop reads all of them; the
+    stiffness computed within the step, as the FMU does once the master reads it)."""
     spring = LeafSpring(design)
     spring.quasi_static([0.0, z[0]])
     start = time.perf_counter()
     for zk in z[1:]:
-        out = spring.step(H, zk)
+        out = spring.step(H, zk, stiffness=True)
         [out[key] for key in OUTPUT_KEYS]
     return (time.perf_counter() - start) / (len(z) - 1)
 
@@ -65,12 +69,16 @@ def time_fmu(path, z):
         fmu.enterInitializationMode()
         fmu.setReal([vr["z"]], [z[0]])
         fmu.exitInitializationMode()
-        inputs = [vr["z"], vr["vz"]]
+        vr_in = (fmi2ValueReference * 2)(vr["z"], vr["vz"])
+        value_in = (fmi2Real * 2)(0.0, 0.0)
+        vr_out = (fmi2ValueReference * len(outputs))(*outputs)
+        value_out = (fmi2Real * len(outputs))()
         start = time.perf_counter()
         for k in range(1, len(z)):
-            fmu.setReal(inputs, [z[k], 0.0])
-            fmu.doStep(currentCommunicationPoint=(k - 1) * H, communicationStepSize=H)
-            fmu.getReal(outputs)
+            value_in[0] = z[k]
+            fmu.fmi2SetReal(fmu.component, vr_in, 2, value_in)
+            fmu.fmi2DoStep(fmu.component, (k - 1) * H, H, fmi2True)
+            fmu.fmi2GetReal(fmu.component, vr_out, len(outputs), value_out)
         elapsed = (time.perf_counter() - start) / (len(z) - 1)
         fmu.terminate()
         fmu.freeInstance()
@@ -99,7 +107,7 @@ def time_fmu_model(path, z):
 def time_layer(path, z):
     """The FMU loop with LeafSpring.step stubbed (the FMU runs in this interpreter)."""
     real_step = LeafSpring.step
-    LeafSpring.step = lambda self, h, z_end, x_end=None, quasi_static=None: self.outputs()
+    LeafSpring.step = lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: self.outputs()
     try:
         return time_fmu(path, z)
     finally:

@@ -54,12 +54,10 @@ def main() -> None:
             return fn()
         return run
 
-    def steps(read_stiffness):
+    def steps(with_stiffness):
         def run():
             for k in range(1, n + 1):
-                out = spring.step(dt, z[k])
-                if read_stiffness:
-                    out["stiffness"]
+                spring.step(dt, z[k], stiffness=with_stiffness)
         return run
     _, wall_dyn, cpu_dyn = timed(from_start(lambda: spring.dynamic(t, z)), args.repeat)
     _, wall_step, cpu_step = timed(from_start(steps(False)), args.repeat)
@@ -79,10 +77,11 @@ def main() -> None:
                     "us_per_step_dynamic_call_cpu": 1e6 * cpu_dyn / n,
                     "us_per_step_step_only": 1e6 * wall_step / n,
                     "us_per_step_step_only_cpu": 1e6 * cpu_step / n,
-                    "us_per_step_step_and_stiffness": 1e6 * wall_stk / n,
+                    "us_per_step_step_with_stiffness": 1e6 * wall_stk / n,
                     "real_time_factor_dynamic_call": dt * n / wall_dyn,
                     "note": "dynamic() records every output incl. the static stiffness of each "
-                            "sample; step() computes the stiffness only when it is read",
+                            "sample; step() computes the stiffness only when it is read, or "
+                            "within the step with stiffness=True",
                     "target_us_per_step": 200.0, "goal_us_per_step": 50.0},
         "quasi_static_stroke": {"path_mm": [0, 132, 0], "increment_mm": 0.5, "steps": len(res.z) - 1,
                                 "wall_s": wall_qs, "cpu_s": cpu_qs},

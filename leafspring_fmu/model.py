@@ -505,16 +505,19 @@ class LeafSpring:
         support_outputs(ev["R"], state.u, self._support_index, s_ft, s_N, state.energy, out)
 
     # ------------------------------------------------------------------ stepping
-    def _try_step(self, state, h, z_end, x_end, quasi_static):
-        """One step in the compiled kernel; the new State. Raises _NotConverged."""
+    def _try_step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
+        """One step in the compiled kernel (with the static stiffness in the same call if
+        ``with_stiffness``); the new State. Raises _NotConverged."""
         key = (True, 0.0) if quasi_static else (False, h)
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
         (status, _, norm, scale, u, v, a, f0, dudz, lu, piv, have_lu,   # allocates new factors
          contact_f, contact_S, contact_stick, contact_elem, slider, energy, out, local,
-         length) = advance(state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end,
-                           x_end, h, quasi_static, self._control[quasi_static], lu, piv, have_lu,
-                           self._system(state), self._history(state), self._output_spec)
+         length, stiffness) = advance(state.u, state.v, state.a, state.f0, state.dudz,
+                                      state.energy, z_end, x_end, h, quasi_static,
+                                      self._control[quasi_static], lu, piv, have_lu,
+                                      self._system(state), self._history(state),
+                                      self._output_spec, with_stiffness)
         if status != CONVERGED:
             rtol = self._control[quasi_static][5]
             raise _NotConverged(f"{NEWTON_FAILURES[status]} (residual {norm:.3g} N, "
@@ -523,13 +526,14 @@ class LeafSpring:
                      contact_S=contact_S, contact_stick=contact_stick, contact_elem=contact_elem,
                      slider_f=float(slider[0]), slider_S=float(slider[1]),
                      slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
+                     stiffness=stiffness if with_stiffness else None,
                      tangent=(FrictionHistory.of(state), h),
                      jacobian=(lu, piv) if have_lu else None, jacobian_key=key,
                      outputs=out, field_forces=(local, length))
 
-    def _advance(self, state, h, z_end, x_end, quasi_static, depth=0):
+    def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
         try:
-            return self._try_step(state, h, z_end, x_end, quasi_static)
+            return self._try_step(state, h, z_end, x_end, quasi_static, with_stiffness)
         except (_NotConverged, ZeroDivisionError, FloatingPointError) as exc:
             if depth >= MAX_CUTS:
                 raise ConvergenceError(
@@ -544,10 +548,11 @@ class LeafSpring:
         return float(state.u[self.dofs.seat_z])
 
     def step(self, h: float, z_end: float, x_end: Optional[float] = None,
-             quasi_static: Optional[bool] = None) -> dict:
+             quasi_static: Optional[bool] = None, stiffness: bool = False) -> dict:
         """Advance by h (s) while the seat ramps linearly to z_end (m) [and x_end].
-        Returns the outputs (``stiffness`` is computed when first read: it costs one
-        factorisation). On failure the state is unchanged."""
+        Returns the outputs; ``stiffness`` costs one assembly and factorisation and is
+        computed when first read, or within the step if ``stiffness`` (cheaper when it
+        will be read anyway). On failure the state is unchanged."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"step size h = {h!r} s: must be finite and > 0")
         if not math.isfinite(z_end):
@@ -561,7 +566,8 @@ class LeafSpring:
         elif not math.isfinite(x_end):
             raise ValueError(f"seat fore-aft position x = {x_end!r} m: must be finite")
         qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
-        self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs)
+        self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs,
+                                   with_stiffness=stiffness)
         return Outputs(self._named(self.state.outputs), self)
 
     def outputs(self) -> dict:

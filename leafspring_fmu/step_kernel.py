@@ -97,7 +97,7 @@ def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, sl
 
 @njit(cache=True)
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
-            have_lu, system, history, spec):
+            have_lu, system, history, spec, with_stiffness):
     """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
     z_end (and x_end if prescribed): predictor, modified Newton (``solver.newton_solve``
     with the kept factors lu/piv if ``have_lu``), friction commit, outputs.
@@ -109,7 +109,8 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     as ``assembly.assemble_system`` and ``solver.factor``; history = (contact f, S, stick, element, slider [f, S,
     stick]); spec as ``beam_outputs``.
     Returns (status, iterations, residual norm, force scale, u, v, a, f (new f0), du/dz,
-    lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths)."""
+    lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths,
+    static stiffness (N/m, ``static_stiffness``; NaN unless ``with_stiffness``))."""
     (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
      secant_min_dz) = control
     (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, cand_lo,
@@ -142,7 +143,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     out = np.zeros(N_SCALAR + spec[2][7] + spec[3][0].shape[0])
     if status != CONVERGED:
         return (status, its, norm, scale, u, v, a, f0, dudz0, lu, piv, have_lu,
-                f_c, S_c, stick_c, elem_c, slider_c, energy0, out, ev[5], ev[6])
+                f_c, S_c, stick_c, elem_c, slider_c, energy0, out, ev[5], ev[6], np.nan)
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
@@ -154,8 +155,9 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
         cparams[5], cand_lo, cand_hi)
     energy = energy0 + work
     beam_outputs(ev, u, energy, spec, out)
+    stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
     return (status, its, norm, scale, u, v, a, ev[0], dudz, lu, piv, have_lu,
-            f, S, stick, elem, slider_new, energy, out, ev[5], ev[6])
+            f, S, stick, elem, slider_new, energy, out, ev[5], ev[6], stiffness)
 
 
 @njit(cache=True)
@@ -204,7 +206,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, system, spec, rec
     for k in range(k0, h.shape[0]):
         keep = have_lu and (quasi_static or h[k] == h_lu)
         r = advance(u, v, a, f0, dudz, energy, z[k], x[k], h[k], quasi_static, control, lu, piv,
-                    keep, system, history, spec)
+                    keep, system, history, spec, True)
         if r[0] != CONVERGED:
             return (k, True, (u, v, a, f0, dudz, energy, t, history, local, length),
                     (lu, piv, have_lu, h_lu), before, h_last)
@@ -212,7 +214,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, system, spec, rec
         before, history, h_last, h_lu = history, (r[12], r[13], r[14], r[15], r[16]), h[k], h[k]
         energy, t, local, length = r[17], t + h[k], r[19], r[20]
         outputs[k] = r[18]
-        stiffness[k] = static_stiffness(u, h[k], system, before, idx[SEAT_Z])
+        stiffness[k] = r[21]
         t_rec[k], z_rec[k], x_rec[k] = t, u[idx[SEAT_Z]], u[idx[SEAT_X]]
         friction[k], slip[k], stick[k] = history[0], history[1], history[2]
         if np.any(history[3] != before[3]):

@@ -531,7 +531,7 @@ def test_convergence_failure_is_discarded(fmu, good_path, monkeypatch):
     inst.initialize({"z": 0.02})
     inst.step({"z": 0.021})
 
-    def fail(self, h, z_end, x_end=None, quasi_static=None):
+    def fail(self, h, z_end, x_end=None, quasi_static=None, stiffness=False):
         raise ConvergenceError(f"step not converged at t = {self.t:g} s, z -> {z_end:g} m")
 
     with monkeypatch.context() as m:      # the FMU runs in this interpreter: same class

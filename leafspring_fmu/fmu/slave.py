@@ -104,6 +104,7 @@ class LeafSpringSlave(Fmi2Slave):
         self._initialized = False       # exitInitializationMode has been called
         self._stale = True              # inputs changed since the spring was brought to them
         self._parameters_dirty = False  # parameters changed since the last step
+        self._stiffness_wanted = False  # the master reads the stiffness output
         for v in self._variables:
             self._register(v)
         # the hot path of fmi2GetReal/fmi2SetReal (every output and input at every step):
@@ -117,7 +118,9 @@ class LeafSpringSlave(Fmi2Slave):
     def _register(self, v):
         """Register one table entry with pythonfmu; getters read ``_values``/``_out``."""
         if v.causality == "output":
-            if v.index is None:
+            if v.key == "stiffness":
+                getter = self._read_stiffness
+            elif v.index is None:
                 getter = lambda key=v.key: self._out[key]
             else:
                 getter = lambda key=v.key, i=v.index: self._out[key][i]
@@ -133,6 +136,12 @@ class LeafSpringSlave(Fmi2Slave):
         self.register_variable(scalar, nested=False)
         if v.causality == "output":
             self._output_refs.add(scalar.value_reference)
+
+    def _read_stiffness(self):
+        """The stiffness output; once the master reads it, the next steps compute it within
+        the model's step (cheaper than on request)."""
+        self._stiffness_wanted = True
+        return self._out["stiffness"]
 
     def _set(self, name, value):
         if self._initialized and name in ("quasi_static", "seat_x_prescribed"):
@@ -173,7 +182,8 @@ class LeafSpringSlave(Fmi2Slave):
                 return self._discard(current_time, exc.problems)
             self._parameters_dirty = False
         try:
-            self._out = self._spring.step(step_size, z_end, v["x"] if self._options[1] else None)
+            self._out = self._spring.step(step_size, z_end, v["x"] if self._options[1] else None,
+                                          stiffness=self._stiffness_wanted)
         except (ConvergenceError, ValueError) as exc:
             return self._discard(current_time, [str(exc)])
         return True

@@ -776,8 +776,9 @@ class ModalLeafSpring(LeafSpring):
             self.step(h[k], z[k], x[k], quasi_static=quasi_static)
             record.sample(k)
 
-    def _try_step(self, state, h, z_end, x_end, quasi_static):
-        """One step in Python on this structure's Newton; the new State."""
+    def _try_step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
+        """One step in Python on this structure's Newton; the new State (its stiffness
+        computed when first read)."""
         u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)
         new = copy.copy(state)
         n = self.dofs.n_unknown

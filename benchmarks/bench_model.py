@@ -12,10 +12,35 @@ import platform
 import time
 
 import numpy as np
+from numba import njit
 
 from leafspring_fmu import LeafSpring
 
 PRELOAD = 0.05003
+
+
+@njit(cache=True)
+def _reference_loop(n):
+    """A fixed scalar workload (8.2 M multiply-adds) to tell a slow phase of the machine
+    from a slow model: identical runs on this VM differ by up to 40 %."""
+    a = np.ones(4096)
+    acc = 0.0
+    for i in range(n):
+        for j in range(4096):
+            acc += a[j] * 1.0000001
+        a[i % 4096] += 1e-9
+    return acc
+
+
+def reference_ms() -> float:
+    """Fastest of 5 runs of ``_reference_loop`` (ms); 5.5 ms in this machine's fast phase."""
+    _reference_loop(1)
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        _reference_loop(2000)
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
 
 
 def timed(fn, repeat):
@@ -70,7 +95,7 @@ def main() -> None:
     print(json.dumps({
         "benchmark": "core model, taper-4leaf",
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "load_avg_1min": os.getloadavg()[0]},
+                    "load_avg_1min": os.getloadavg()[0], "reference_loop_ms": reference_ms()},
         "dynamic": {"dt_s": dt, "steps": n, "case": "±9 mm at 3 Hz about 50.03 mm, from rest",
                     "repeat": args.repeat,
                     "us_per_step_dynamic_call": 1e6 * wall_dyn / n,

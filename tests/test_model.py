@@ -214,3 +214,54 @@ def test_step_cutting_reaches_a_large_quasi_static_step(monkeypatch):
     monkeypatch.setattr(model.LeafSpring, "_try_step", original)
     fine = LeafSpring(frictionless()).quasi_static([0.12], increment=0.5e-3).Fz[-1]
     assert F == pytest.approx(fine, rel=1e-9)
+
+
+def test_rig_runs_in_the_compiled_loop_match_step_by_step():
+    """dynamic() steps inside one compiled loop (step_kernel.run); the same motion through
+    step() one call at a time gives the same samples: outputs, stiffness, friction state."""
+    t = np.arange(121) * 1e-3
+    z = PRELOAD - 4e-3 * np.cos(2 * np.pi * 5.0 * t)
+    loop = LeafSpring("taper-4leaf")
+    loop.quasi_static([z[0]], increment=2e-3)
+    single = LeafSpring("taper-4leaf")
+    single.set_state(loop.get_state())
+    r = loop.dynamic(t, z)
+    Fz, stiffness, slip = [single.outputs()["Fz"]], [single.stiffness()], [single.state.contact_S]
+    for k in range(1, len(t)):
+        out = single.step(t[k] - t[k - 1], z[k])
+        Fz.append(out["Fz"]), stiffness.append(out["stiffness"]), slip.append(single.state.contact_S)
+    np.testing.assert_allclose(r.Fz, Fz, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(r.stiffness, stiffness, rtol=1e-12)
+    np.testing.assert_allclose(r.contacts["slip_m"], np.array(slip), rtol=0, atol=1e-15)
+    assert r.energy_dissipated[-1] == pytest.approx(single.outputs()["energy_dissipated"], rel=1e-12)
+    assert r.Fz.max() - r.Fz.min() > 3e3                        # it did move (N)
+
+
+def test_stiffness_within_the_step_equals_the_stiffness_on_request():
+    spring = LeafSpring("taper-4leaf")
+    spring.quasi_static([PRELOAD], increment=2e-3)
+    state = spring.get_state()
+    eager = spring.step(1e-3, PRELOAD + 1e-4, stiffness=True)
+    assert spring.state.stiffness is not None                  # computed within the step
+    spring.set_state(state)
+    lazy = spring.step(1e-3, PRELOAD + 1e-4)
+    assert spring.state.stiffness is None
+    assert eager["stiffness"] == lazy["stiffness"]
+    assert 3e5 < lazy["stiffness"] < 5e7                       # N/m: a loaded taper spring
+
+
+def test_a_rig_path_step_that_fails_in_the_compiled_loop_is_cut_in_python(monkeypatch):
+    """A 60 mm quasi-static increment from the free shape does not converge as one step:
+    the compiled loop hands it to Python, which cuts it; the answer is the fine path's."""
+    import leafspring_fmu.model as model
+    handed = []
+    original = model.LeafSpring.step
+    monkeypatch.setattr(model.LeafSpring, "step",
+                        lambda self, *a, **k: handed.append(a[1]) or original(self, *a, **k))
+    coarse = LeafSpring(frictionless()).quasi_static([0.06], increment=0.06)
+    assert handed == [0.06]                                     # the loop gave the step up
+    monkeypatch.setattr(model.LeafSpring, "step", original)
+    fine = LeafSpring(frictionless()).quasi_static([0.06], increment=0.5e-3)
+    assert len(coarse.Fz) == 2
+    assert coarse.Fz[-1] == pytest.approx(fine.Fz[-1], rel=1e-8)
+    assert coarse.stiffness[-1] == pytest.approx(fine.stiffness[-1], rel=1e-6)

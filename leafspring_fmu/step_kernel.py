@@ -1,6 +1,8 @@
-"""The beam spring's time step in one compiled call: predictor, Newton, friction commit
-and outputs. ``LeafSpring.step`` spends its time here; Python around it only checks the
-inputs and wraps the results in a State.
+"""The beam spring's time step in one compiled call: predictor, Newton, friction commit,
+outputs and (on request) the static stiffness (``advance``), and the rig run that loops
+over the samples in one call (``run``). ``LeafSpring.step``, ``dynamic`` and
+``quasi_static`` spend their time here; Python around it checks the inputs, wraps the
+results in a State and cuts a step that does not converge.
 
 The outputs of a step are one vector (SI): the scalars of ``OUTPUT_NAMES`` in that
 order, then the per-leaf stress maxima (n_leaf) and the gauge stresses (n_gauge).
@@ -10,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .assembly import assemble_system
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
-from .assembly import assemble_system
 from .solver import CONVERGED, factor, newmark_predict, newton_solve, pivoted_factor, solve
 from .stress import summarise
 
@@ -104,10 +106,10 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
 
     control = (lumped mass (n,), α_m, α_f, β, γ, rtol, force floor (N), max iterations,
     contraction, shortest step, smallest seat increment for the secant du/dz (m));
-    system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider DOFs,
+    system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider,
     slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi, LU envelope)
-    as ``assembly.assemble_system`` and ``solver.factor``; history = (contact f, S, stick, element, slider [f, S,
-    stick]); spec as ``beam_outputs``.
+    as ``assembly.assemble_system`` and ``solver.factor``; history = (contact f, S,
+    stick, element, slider [f, S, stick]); spec as ``beam_outputs``.
     Returns (status, iterations, residual norm, force scale, u, v, a, f (new f0), du/dz,
     lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths,
     static stiffness (N/m, ``static_stiffness``; NaN unless ``with_stiffness``))."""

@@ -32,7 +32,7 @@ from .variables import fmu_variables
 
 DESIGN_FILE = "design.toml"     # in the FMU's resources/
 REDUCED_BODY_FILE = "reduced_body.npz"    # in resources/ of a modal FMU: the Craig-Bampton leaves
-STATE_FORMAT = 1                # version of the pickled FMU state
+STATE_FORMAT = 2                # version of the pickled FMU state (2: outputs as one vector)
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 # pythonfmu 0.7.0's loader (findClass in its C++) executes the entry script again at every
 # fmi2Instantiate and then releases a reference to the script's module namespace that it

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..roads import ISO8608_GD_N0
+from . import run_cosimulation
 from .ride import RUN_IN_S
 
 FRICTIONLESS = {f"friction.{a}.{b}": 0.0 for a in ("interleaf", "shackle") for b in ("static", "dynamic")}
@@ -59,16 +60,8 @@ def dynamic_rate(z, fz, fs: float, window_s: float = 1.0) -> float:
 
 
 def execute(args) -> int:
-    from leafspring_fmu.fmu.build import FmuBuildError
-    from ..cosim import CosimError
-    try:
-        return _compare(args)
-    except (OSError, ValueError) as exc:
-        print(f"compare: {exc}", file=sys.stderr)
-        return 2
-    except (CosimError, FmuBuildError) as exc:
-        print(f"compare: {exc}", file=sys.stderr)
-        return 1
+    status, failed = run_cosimulation("compare", _compare, args)
+    return status if failed is None else failed
 
 
 def _compare(args) -> int:

@@ -11,6 +11,7 @@ import tempfile
 from pathlib import Path
 
 from ..roads import ISO8608_GD_N0, fade_in, read_csv
+from . import run_cosimulation
 
 DEFAULT_OUT = "vehicle_demo_out"
 RUN_IN_S = 2.0       # s left out of the comfort metrics: the start transient over the fade-in
@@ -106,17 +107,11 @@ def execute(args) -> int:
     if problems:
         print("ride: " + "; ".join(problems), file=sys.stderr)
         return 2
-    from leafspring_fmu.fmu.build import FmuBuildError
-    from ..cosim import CosimError
     from ..report import ride_figures
-    try:
-        result, summary = run(args)
-    except (OSError, ValueError) as exc:
-        print(f"ride: {exc}", file=sys.stderr)
-        return 2
-    except (CosimError, FmuBuildError) as exc:
-        print(f"ride: {exc}", file=sys.stderr)
-        return 1
+    value, failed = run_cosimulation("ride", run, args)
+    if failed is not None:
+        return failed
+    result, summary = value
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files = result.to_csv(out, "ride")

@@ -419,10 +419,9 @@ class LeafSpring:
         friction history of ``state``."""
         (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk,
          *_) = self._system(state)
-        cstate = (state.contact_f, state.contact_S, state.contact_stick)
-        sstate = np.array([state.slider_f, state.slider_S, float(state.slider_stick)])
-        return (beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
-                n, kl, ku, nk)
+        history = self._history(state)
+        return (beta_d, beam, link, contact, history[:3], cparams, cmu, model, slider,
+                history[4], smu, n, kl, ku, nk)
 
     def _ev_dict(self, ev):
         """The evaluation tuple of the compiled system as a dict of named results (the
@@ -511,25 +510,20 @@ class LeafSpring:
         key = (True, 0.0) if quasi_static else (False, h)
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
-        (status, _, norm, scale, u, v, a, f0, dudz, lu, piv, have_lu,   # allocates new factors
-         contact_f, contact_S, contact_stick, contact_elem, slider, energy, out, local,
-         length, stiffness) = advance(state.u, state.v, state.a, state.f0, state.dudz,
-                                      state.energy, z_end, x_end, h, quasi_static,
-                                      self._control[quasi_static], lu, piv, have_lu,
-                                      self._system(state), self._history(state),
-                                      self._output_spec, with_stiffness)
+        before = self._history(state)                               # allocates new factors
+        (status, _, norm, scale, u, v, a, f0, dudz, lu, piv, have_lu, *history, energy, out,
+         local, length, stiffness) = advance(state.u, state.v, state.a, state.f0, state.dudz,
+                                             state.energy, z_end, x_end, h, quasi_static,
+                                             self._control[quasi_static], lu, piv, have_lu,
+                                             self._system(state), before, self._output_spec,
+                                             with_stiffness)
         if status != CONVERGED:
             rtol = self._control[quasi_static][5]
             raise _NotConverged(f"{NEWTON_FAILURES[status]} (residual {norm:.3g} N, "
                                 f"tolerance {rtol * scale:.3g} N)")
-        return State(u=u, v=v, a=a, f0=f0, t=state.t + h, contact_f=contact_f,
-                     contact_S=contact_S, contact_stick=contact_stick, contact_elem=contact_elem,
-                     slider_f=float(slider[0]), slider_S=float(slider[1]),
-                     slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
-                     stiffness=stiffness if with_stiffness else None,
-                     tangent=(FrictionHistory.of(state), h),
-                     jacobian=(lu, piv) if have_lu else None, jacobian_key=key,
-                     outputs=out, field_forces=(local, length))
+        return self._state_of((u, v, a, f0, dudz, energy, state.t + h, history, local, length),
+                              (lu, piv, have_lu), before, h, quasi_static, out,
+                              stiffness if with_stiffness else None)
 
     def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
         try:
@@ -648,8 +642,9 @@ class LeafSpring:
                 k, h, z, x, qs, carried, (lu, piv, have_lu, key[1]), self._control[qs],
                 self._system(st), self._output_spec, record.arrays)
             if k_next > k:
-                self.state = self._state_of(carried, jacobian, before, h_last, qs,
-                                            record.vectors[k_next - 1], record.stiffness[k_next - 1])
+                self.state = self._state_of(carried, jacobian[:3], before, h_last, qs,
+                                            record.vectors[k_next - 1].copy(),
+                                            record.stiffness[k_next - 1])
             k = k_next
             if failed:
                 self.step(h[k], z[k], x[k], quasi_static=qs)         # cuts the step
@@ -657,20 +652,23 @@ class LeafSpring:
                 k += 1
 
     def _state_of(self, carried, jacobian, before, h, quasi_static, outputs, stiffness) -> State:
-        """The State after ``step_kernel.run``."""
+        """The State after a compiled step (``step_kernel.advance``, ``run``): carried =
+        (u, v, a, f0, du/dz, energy, t, history, local forces, lengths), jacobian = (lu,
+        piv, have_lu), ``before`` the history the last step (of size h) started from;
+        stiffness None if not computed."""
         u, v, a, f0, dudz, energy, t, history, local, length = carried
-        lu, piv, have_lu, _ = jacobian
+        lu, piv, have_lu = jacobian
         f, S, stick, elem, slider = history
         f_b, S_b, stick_b, elem_b, slider_b = before
         return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
                      contact_elem=elem, slider_f=float(slider[0]), slider_S=float(slider[1]),
                      slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
-                     stiffness=float(stiffness),
+                     stiffness=None if stiffness is None else float(stiffness),
                      tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, float(slider_b[0]),
                                               float(slider_b[1]), bool(slider_b[2] > 0.5)), h),
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
-                     outputs=outputs.copy(), field_forces=(local, length))
+                     outputs=outputs, field_forces=(local, length))
 
     def _modal_mass(self, keep):
         """Mass matrix of the kept unknowns (lumped) for ``modes``."""

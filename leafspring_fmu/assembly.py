@@ -100,31 +100,6 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
                   kl=max(int(np.max(np.arange(n_unknown) - first)), 1), reach=reach)
 
 
-@njit(cache=True)
-def _scatter(dofs, f, K, n, kl, ku, nk, R, band, K_uk, K_ku, K_kk, with_tangent=True):
-    """Add element blocks (m, p) / (m, p, p) into the residual, band (n, ldab) and coupling
-    (the residual only unless ``with_tangent``)."""
-    m, p = dofs.shape
-    for e in range(m):
-        for a in range(p):
-            i = dofs[e, a]
-            R[i] += f[e, a]
-            if not with_tangent:
-                continue
-            for b in range(p):
-                j = dofs[e, b]
-                v = K[e, a, b]
-                if i < n:
-                    if j < n:
-                        band[j, ku + i - j] += v
-                    else:
-                        K_uk[i, j - n] += v
-                elif j < n:
-                    K_ku[i - n, j] += v
-                else:
-                    K_kk[i - n, j - n] += v
-
-
 class BandedAssembler:
     """Scatter element blocks into the residual (all DOFs), the unknown–unknown band and
     the dense unknown–known coupling. The band is LAPACK's general band storage
@@ -138,25 +113,31 @@ class BandedAssembler:
         self.kl = self.ku = dofs.kl
         self.ldab = self.kl + self.ku + 1
         self.n_known = dofs.n_all - dofs.n_unknown
+        self._targets = {}
+
+    def targets(self, dofs: np.ndarray) -> np.ndarray:
+        """``scatter_targets`` of blocks on ``dofs`` (m, p), cached by their DOFs."""
+        key = (dofs.shape, dofs.tobytes())
+        found = self._targets.get(key)
+        if found is None:
+            found = self._targets[key] = scatter_targets(dofs, self.n, self.kl, self.ku,
+                                                         self.n_known)
+        return found
 
     def assemble(self, blocks):
         """blocks: list of (dofs (m, p) int, f (m, p), K (m, p, p)).
         Returns R (n_all,), band (ldab, n) (a view of the column-major storage),
         K_uk (n, n_known), K_ku (n_known, n), K_kk."""
-        n, nk = self.n, self.n_known
+        n, nk, ldab = self.n, self.n_known, self.ldab
         R = np.zeros(self.dofs.n_all)
-        band = np.zeros((n, self.ldab))
-        K_uk = np.zeros((n, nk))
-        K_ku = np.zeros((nk, n))
-        K_kk = np.zeros((nk, nk))
+        buf = np.zeros(n * ldab + 2 * n * nk + nk * nk)
         for dofs, f, K in blocks:
-            _scatter(dofs, f, K, n, self.kl, self.ku, nk, R, band, K_uk, K_ku, K_kk)
+            _scatter_mapped(dofs, f, K, self.targets(dofs), R, buf, True)
+        band = buf[:n * ldab].reshape(n, ldab)
+        K_uk = buf[n * ldab:n * (ldab + nk)].reshape(n, nk)
+        K_ku = buf[n * (ldab + nk):n * (ldab + 2 * nk)].reshape(nk, n)
+        K_kk = buf[n * (ldab + 2 * nk):].reshape(nk, nk)
         return R, band.T, K_uk, K_ku, K_kk
-
-    def add_diagonal(self, band, diag):
-        """band += diag on the main diagonal (unknowns)."""
-        band[self.ku] += diag
-        return band
 
 
 def scatter_targets(dofs: np.ndarray, n: int, kl: int, ku: int, nk: int) -> np.ndarray:

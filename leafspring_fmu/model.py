@@ -16,7 +16,7 @@ from typing import Optional
 import numpy as np
 
 from . import joints
-from .assembly import BandedAssembler, assemble_system, build_dof_map, scatter_targets
+from .assembly import BandedAssembler, assemble_system, build_dof_map
 from .contact import ContactResult, NormalLaw
 from .design import Design, load_design
 from .errors import ConvergenceError, DesignError
@@ -261,17 +261,17 @@ class LeafSpring:
                             np.zeros(self.dofs.n_unknown, dtype=np.int32))
         self._contact_side = mesh.contact_side.astype(float)
         self._beam_sys = (self._elem_dofs, self._X0a, self._X0b, mesh.EA, mesh.kb,
-                          self._targets(self._elem_dofs))
+                          self.asm.targets(self._elem_dofs))
         if self.shackle:
             self._link_sys = (self._link_dofs, self._link_X0[0], self._link_X0[1],
                               np.array([joints.SHACKLE_AXIAL_STIFFNESS]), np.zeros((1, 2, 2)),
-                              self._targets(self._link_dofs))
+                              self.asm.targets(self._link_dofs))
             slider = np.zeros(0, dtype=np.int64)
         else:
             self._link_sys = (np.zeros((0, 6), dtype=np.int64), np.zeros((0, 2)), np.zeros((0, 2)),
                               np.zeros(0), np.zeros((0, 2, 2)), np.zeros((0, 6, 6), dtype=np.int64))
             slider = np.array(self.dofs.rear_eye, dtype=np.int64)
-        self._slider_sys = (slider, self._targets(slider.reshape(-1, 2)))
+        self._slider_sys = (slider, self.asm.targets(slider.reshape(-1, 2)))
         self._set_laws()
         self.reset()
 
@@ -387,7 +387,7 @@ class LeafSpring:
             X0c, offc, dofs_c, arc0, len0 = self._build_contact_arrays(state.contact_elem)
             system = self._systems[key] = (
                 self._beta_d, self._beam_sys, self._link_sys,
-                (X0c, offc, dofs_c, arc0, len0, self._contact_side, self._targets(dofs_c)),
+                (X0c, offc, dofs_c, arc0, len0, self._contact_side, self.asm.targets(dofs_c)),
                 self._cparams,
                 (self._mu_s, self._mu_d), self._friction_code, self._slider_sys, self._smu,
                 self.dofs.n_unknown, self.asm.kl, self.asm.ku, self.asm.n_known,
@@ -403,10 +403,6 @@ class LeafSpring:
         off = np.stack([m.contact_offset0, m.fibre_offset0[a], m.fibre_offset0[b]], axis=1)
         dofs = self.dofs.node_dofs[nodes].reshape(len(s), 9)
         return X0, off, dofs, m.fibre_arc0[elem], m.fibre_len0[elem]
-
-    def _targets(self, dofs) -> np.ndarray:
-        """``assembly.scatter_targets`` of element blocks on ``dofs`` (m, p)."""
-        return scatter_targets(dofs, self.dofs.n_unknown, self.asm.kl, self.asm.ku, self.asm.n_known)
 
     @staticmethod
     def _history(state) -> tuple:

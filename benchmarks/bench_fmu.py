@@ -1,7 +1,7 @@
 """Per-step cost of the FMU in an fmpy FMU2Slave loop at 1 ms vs the direct Python API,
 in the same run; prints JSON.
 
-    python benchmarks/bench_fmu.py [--design taper-4leaf] [--steps 200] [--repeat 4]
+    python benchmarks/bench_fmu.py [--design taper-4leaf] [--steps 400] [--repeat 8]
 
 Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared).
 
@@ -10,7 +10,7 @@ Each cost is the fastest of ``repeat`` runs in alternating order (the machine is
   the FMU, called as a C master calls them (value-reference and value buffers made once;
   fmpy's list-converting ``getReal``/``setReal`` would add the cost of making them at
   every call, a cost of a Python master, not of the FMU);
-  ``fmu_model_step_us`` the part of it spent inside ``LeafSpring.step`` (outputs the
+  ``fmu_model_step_us`` the part of it spent inside ``LeafSpring.advance`` (outputs the
   model computes when first read, such as ``stiffness``, fall outside it).
 - ``fmu_layer_us``: the same FMU loop with the model's step replaced by a stub that
   returns its last outputs: what the FMI layer (C++, pythonfmu, facade) costs per step.
@@ -28,6 +28,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference
 
+from bench_model import reference_ms
 from leafspring_fmu import LeafSpring, build_fmu
 
 H = 1e-3
@@ -86,8 +87,8 @@ def time_fmu(path, z):
 
 
 def time_fmu_model(path, z):
-    """The FMU loop, returning also the time spent inside LeafSpring.step."""
-    real_step, inside = LeafSpring.step, []
+    """The FMU loop, returning also the time spent inside LeafSpring.advance."""
+    real_step, inside = LeafSpring.advance, []
 
     def timed(self, *args, **kwargs):
         start = time.perf_counter()
@@ -96,29 +97,30 @@ def time_fmu_model(path, z):
         finally:
             inside.append(time.perf_counter() - start)
 
-    LeafSpring.step = timed
+    LeafSpring.advance = timed
     try:
         total = time_fmu(path, z)
     finally:
-        LeafSpring.step = real_step
+        LeafSpring.advance = real_step
     return total, sum(inside[-(len(z) - 1):]) / (len(z) - 1)
 
 
 def time_layer(path, z):
-    """The FMU loop with LeafSpring.step stubbed (the FMU runs in this interpreter)."""
-    real_step = LeafSpring.step
-    LeafSpring.step = lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: self.outputs()
+    """The FMU loop with LeafSpring.advance stubbed (the FMU runs in this interpreter):
+    the outputs stay those of the installed state."""
+    real_step = LeafSpring.advance
+    LeafSpring.advance = lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: None
     try:
         return time_fmu(path, z)
     finally:
-        LeafSpring.step = real_step
+        LeafSpring.advance = real_step
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--design", default="taper-4leaf")
     parser.add_argument("--steps", type=int, default=400)
-    parser.add_argument("--repeat", type=int, default=4)
+    parser.add_argument("--repeat", type=int, default=8)
     args = parser.parse_args(argv)
     z = seat_motion(args.steps)
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,6 +144,7 @@ def main(argv=None):
         "layer_fraction_of_api": round(layer / api, 4),
         "target_layer_below_10_percent": layer < 0.1 * api,
         "target_fmu_step_below_200_us": fmu <= 200e-6,
+        "reference_loop_ms": round(reference_ms(), 2),     # bench_model's: 5.5 in a fast phase
     }
     print(json.dumps(result, indent=2))
 

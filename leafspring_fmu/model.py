@@ -23,7 +23,9 @@ from .errors import ConvergenceError, DesignError
 from .friction import MODEL_CODES
 from .geometry import build_mesh
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR, GeneralizedAlpha
-from .step_kernel import (N_SCALAR, OUTPUT_NAMES, advance, beam_outputs, commit_history, run,
+from . import step_kernel
+from .step_kernel import (N_SCALAR, OUTPUT_NAMES, CarriedLayout, beam_outputs,
+                          commit_history, run, step_constants,
                           static_stiffness, support_outputs)
 from .stress import StressRecovery
 
@@ -95,10 +97,11 @@ class State:
     field_forces: tuple = ()  # (local beam forces, element lengths) for the stress field
 
 
-@dataclass(frozen=True)
+@dataclass
 class FrictionHistory:
     """The committed friction history a step starts from (what the return mapping and
-    so the tangent depend on); the fields of ``State`` of the same names."""
+    so the tangent depend on); the fields of ``State`` of the same names. Not changed
+    once made (not frozen: a frozen dataclass costs a microsecond more per step)."""
     contact_f: np.ndarray
     contact_S: np.ndarray
     contact_stick: np.ndarray
@@ -262,6 +265,8 @@ class LeafSpring:
         self._contact_side = mesh.contact_side.astype(float)
         self._beam_sys = (self._elem_dofs, self._X0a, self._X0b, mesh.EA, mesh.kb,
                           self.asm.targets(self._elem_dofs))
+        self._layout = CarriedLayout(self.dofs.n_all, self.dofs.n_unknown, n_c,
+                                     self._output_size(), len(self._elem_dofs))
         if self.shackle:
             self._link_sys = (self._link_dofs, self._link_X0[0], self._link_X0[1],
                               np.array([joints.SHACKLE_AXIAL_STIFFNESS]), np.zeros((1, 2, 2)),
@@ -278,6 +283,7 @@ class LeafSpring:
     # ------------------------------------------------------------------ parameters
     def _set_laws(self):
         self._systems = {}              # compiled systems by master elements (``_system``)
+        self._step_constants = {}       # their StepConstants (``_constants``)
         d = self.design
         c = d.contact
         self._law = NormalLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp)
@@ -394,6 +400,16 @@ class LeafSpring:
                 self._cand_lo, self._cand_hi, self.dofs.reach)
         return system
 
+    def _constants(self, state):
+        """``step_kernel.StepConstants`` of ``_system(state)`` and the output spec (cached
+        with the system)."""
+        key = state.contact_elem.tobytes()
+        constants = self._step_constants.get(key)
+        if constants is None:
+            constants = self._step_constants[key] = step_constants(self._system(state),
+                                                                   self._output_spec)
+        return constants
+
     def _build_contact_arrays(self, elem):
         m = self.mesh
         a, b = m.conn[elem, 0], m.conn[elem, 1]
@@ -507,19 +523,17 @@ class LeafSpring:
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
         before = self._history(state)                               # allocates new factors
-        (status, _, norm, scale, u, v, a, f0, dudz, lu, piv, have_lu, *history, energy, out,
-         local, length, stiffness) = advance(state.u, state.v, state.a, state.f0, state.dudz,
-                                             state.energy, z_end, x_end, h, quasi_static,
-                                             self._control[quasi_static], lu, piv, have_lu,
-                                             self._system(state), before, self._output_spec,
-                                             with_stiffness)
+        (status, _, norm, scale, carried, lu, piv, have_lu, stick, elem, slider,
+         stiffness) = step_kernel.advance(
+            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
+            quasi_static, self._control[quasi_static], lu, piv, have_lu, self._constants(state),
+            before, self._layout.offsets, with_stiffness)
         if status != CONVERGED:
             rtol = self._control[quasi_static][5]
             raise _NotConverged(f"{NEWTON_FAILURES[status]} (residual {norm:.3g} N, "
                                 f"tolerance {rtol * scale:.3g} N)")
-        return self._state_of((u, v, a, f0, dudz, energy, state.t + h, history, local, length),
-                              (lu, piv, have_lu), before, h, quasi_static, out,
-                              stiffness if with_stiffness else None)
+        return self._state_of(carried, state.t + h, (stick, elem, slider), (lu, piv, have_lu),
+                              before, h, quasi_static, stiffness if with_stiffness else None)
 
     def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
         try:
@@ -543,6 +557,13 @@ class LeafSpring:
         Returns the outputs; ``stiffness`` costs one assembly and factorisation and is
         computed when first read, or within the step if ``stiffness`` (cheaper when it
         will be read anyway). On failure the state is unchanged."""
+        self.advance(h, z_end, x_end, quasi_static, stiffness)
+        return Outputs(self._named(self.state.outputs), self)
+
+    def advance(self, h: float, z_end: float, x_end: Optional[float] = None,
+                quasi_static: Optional[bool] = None, stiffness: bool = False) -> None:
+        """``step`` without making the outputs dict (a master reading the outputs
+        vector ``state.outputs`` saves its cost)."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"step size h = {h!r} s: must be finite and > 0")
         if not math.isfinite(z_end):
@@ -558,7 +579,6 @@ class LeafSpring:
         qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
         self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs,
                                    with_stiffness=stiffness)
-        return Outputs(self._named(self.state.outputs), self)
 
     def outputs(self) -> dict:
         """Current outputs (SI), keys as docs/model_api.md (``stiffness`` included)."""
@@ -632,36 +652,44 @@ class LeafSpring:
             key = (True, 0.0) if qs else (False, float(h[k]))
             have_lu = st.jacobian is not None and st.jacobian_key == key
             lu, piv = st.jacobian if have_lu else self._no_factors
-            carried = (st.u, st.v, st.a, st.f0, st.dudz, st.energy, st.t, self._history(st),
-                       *st.field_forces)
-            k_next, failed, carried, jacobian, before, h_last = run(
-                k, h, z, x, qs, carried, (lu, piv, have_lu, key[1]), self._control[qs],
-                self._system(st), self._output_spec, record.arrays)
+            k_next, failed, (carried, t, history), jacobian, before, h_last = run(
+                k, h, z, x, qs, (self._carried(st), st.t, self._history(st)),
+                (lu, piv, have_lu, key[1]), self._control[qs], self._constants(st),
+                self._layout.offsets, record.arrays)
             if k_next > k:
-                self.state = self._state_of(carried, jacobian[:3], before, h_last, qs,
-                                            record.vectors[k_next - 1].copy(),
-                                            record.stiffness[k_next - 1])
+                self.state = self._state_of(carried, t, history[2:], jacobian[:3], before, h_last,
+                                            qs, record.stiffness[k_next - 1])
             k = k_next
             if failed:
-                self.step(h[k], z[k], x[k], quasi_static=qs)         # cuts the step
+                self.advance(h[k], z[k], x[k], quasi_static=qs)      # cuts the step
                 record.sample(k)
                 k += 1
 
-    def _state_of(self, carried, jacobian, before, h, quasi_static, outputs, stiffness) -> State:
-        """The State after a compiled step (``step_kernel.advance``, ``run``): carried =
-        (u, v, a, f0, du/dz, energy, t, history, local forces, lengths), jacobian = (lu,
-        piv, have_lu), ``before`` the history the last step (of size h) started from;
-        stiffness None if not computed."""
-        u, v, a, f0, dudz, energy, t, history, local, length = carried
+    def _carried(self, state) -> np.ndarray:
+        """The carried vector (``step_kernel.CarriedLayout``) of ``state``."""
+        local, length = state.field_forces
+        return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
+                                  state.contact_f, state.contact_S, state.outputs, local,
+                                  length, state.energy])
+
+    def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
+                  stiffness) -> State:
+        """The State after a compiled step (``step_kernel.advance``, ``run``): its carried
+        vector, time, the friction history's (stick, element, slider [f, S, stick]),
+        jacobian = (lu, piv, have_lu), ``before`` the history the last step (of size h)
+        started from; stiffness None if not computed."""
+        u, v, a, f0, dudz, f, S, outputs, local, length, energy = self._layout.views(carried)
+        stick, elem, slider = history
         lu, piv, have_lu = jacobian
-        f, S, stick, elem, slider = history
         f_b, S_b, stick_b, elem_b, slider_b = before
+        slider_f, slider_S, slider_stick = slider.tolist()
+        slider_f_b, slider_S_b, slider_stick_b = slider_b.tolist()
         return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
-                     contact_elem=elem, slider_f=float(slider[0]), slider_S=float(slider[1]),
-                     slider_stick=bool(slider[2] > 0.5), energy=energy, dudz=dudz,
+                     contact_elem=elem, slider_f=slider_f, slider_S=slider_S,
+                     slider_stick=slider_stick > 0.5, energy=energy, dudz=dudz,
                      stiffness=None if stiffness is None else float(stiffness),
-                     tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, float(slider_b[0]),
-                                              float(slider_b[1]), bool(slider_b[2] > 0.5)), h),
+                     tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, slider_f_b, slider_S_b,
+                                              slider_stick_b > 0.5), h),
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length))

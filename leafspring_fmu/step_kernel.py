@@ -6,11 +6,16 @@ results in a State and cuts a step that does not converge.
 
 The outputs of a step are one vector (SI): the scalars of ``OUTPUT_NAMES`` in that
 order, then the per-leaf stress maxima (n_leaf) and the gauge stresses (n_gauge).
+
+What a step carries to the next (its floating-point state) comes back as one vector laid
+out by ``CarriedLayout``: handing a new array from compiled code to Python costs about
+half a microsecond per array, a view of one costs a fifth of that.
 """
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
 
 from .assembly import assemble_system
 from .friction import commit as friction_commit
@@ -27,6 +32,70 @@ FZ, FX, MY, FRONT_FX, FRONT_FZ, REAR_FX, REAR_FZ, TRAVEL, ENERGY, STRESS = range
 # support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
 # eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
+CARRIED = ("u", "v", "a", "f0", "dudz", "contact_f", "contact_S", "outputs", "local", "length",
+           "energy")
+(C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
+ C_ENERGY) = range(11)
+
+
+class CarriedLayout:
+    """Where the parts of a step's carried vector sit: u, v, a, f0 (n_all,), du/dz (n,),
+    committed contact friction force and slip (n_c,), outputs (n_out,), elastic local
+    beam forces (n_e, 3), element lengths (n_e,), dissipated energy (1,).
+    ``offsets`` (12,) int: the start of each part and the total length, for the kernels."""
+
+    def __init__(self, n_all: int, n: int, n_c: int, n_out: int, n_e: int):
+        sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, 3 * n_e, n_e, 1)
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.size = int(self.offsets[-1])
+        self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+        self._n_e = n_e
+
+    def pack(self, parts) -> np.ndarray:
+        """The carried vector of ``parts`` (in the order of ``CARRIED``)."""
+        return np.concatenate([np.ravel(part) for part in parts])
+
+    def views(self, carried: np.ndarray) -> list:
+        """The parts of ``carried`` (views, in the order of ``CARRIED``; ``local`` as
+        (n_e, 3), ``energy`` as a float)."""
+        parts = [carried[s] for s in self._slices]
+        parts[C_LOCAL] = parts[C_LOCAL].reshape(self._n_e, 3)
+        parts[C_ENERGY] = float(parts[C_ENERGY][0])
+        return parts
+
+
+@structref.register
+class _StepConstantsType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class StepConstants(structref.StructRefProxy):
+    """What stays the same from step to step (the system and the output spec of
+    ``advance``) as one compiled object: handing it to a kernel unboxes one argument, not
+    the ~55 arrays of the tuples (6 µs per call). Made by ``step_constants``."""
+
+
+structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec"])
+
+
+@njit(cache=True)
+def step_constants(system, spec):
+    """The StepConstants of ``system`` and ``spec`` (as ``advance``)."""
+    return StepConstants(system, spec)
+
+
+@njit(cache=True)
+def carried_part(carried, offsets, part):
+    """Part ``part`` (an index of ``CARRIED``) of a carried vector (a view, 1-D)."""
+    return carried[offsets[part]:offsets[part + 1]]
+
+
+@njit(cache=True)
+def unchanged_or(old, new):
+    """``old`` if ``new`` holds the same values (handing an input array back to Python
+    costs nothing), else ``new``."""
+    return old if np.array_equal(old, new) else new
 
 
 @njit(cache=True)
@@ -99,7 +168,7 @@ def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, sl
 
 @njit(cache=True)
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
-            have_lu, system, history, spec, with_stiffness):
+            have_lu, constants, history, layout, with_stiffness):
     """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
     z_end (and x_end if prescribed): predictor, modified Newton (``solver.newton_solve``
     with the kept factors lu/piv if ``have_lu``), friction commit, outputs.
@@ -108,23 +177,26 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     contraction, shortest step, smallest seat increment for the secant du/dz (m));
     system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider,
     slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi, LU envelope)
-    as ``assembly.assemble_system`` and ``solver.factor``; history = (contact f, S,
-    stick, element, slider [f, S, stick]); spec as ``beam_outputs``.
-    Returns (status, iterations, residual norm, force scale, u, v, a, f (new f0), du/dz,
-    lu, piv, have_lu, new history (5 entries), energy, outputs, local forces, lengths,
-    static stiffness (N/m, ``static_stiffness``; NaN unless ``with_stiffness``))."""
+    as ``assembly.assemble_system`` and ``solver.factor`` and spec as ``beam_outputs``,
+    both in ``constants`` (``StepConstants``); history = (contact f, S, stick, element,
+    slider [f, S, stick]); layout: the ``CarriedLayout.offsets``.
+    Returns (status, iterations, residual norm, force scale, carried vector (u, v, a, the
+    new f0, du/dz, contact f and S, outputs, local forces, lengths, energy), lu, piv,
+    have_lu, stick, element, slider [f, S, stick] (the history's own arrays where they did
+    not change), static stiffness (N/m, ``static_stiffness``; NaN unless
+    ``with_stiffness``)). The carried vector is only meaningful if the step converged."""
     (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
      secant_min_dz) = control
+    system, spec = constants.system, constants.spec
     (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, cand_lo,
      cand_hi, reach) = system
     idx = spec[0]
     iz, ix = idx[SEAT_Z], idx[SEAT_X]
-    n_all = u0.shape[0]
-    u = u0.copy()
-    v = np.zeros(n_all)
-    a = np.zeros(n_all)
-    for i in range(n, n_all):
-        u[i] = 0.0
+    carried = np.zeros(layout[-1])
+    u = carried_part(carried, layout, C_U)
+    v = carried_part(carried, layout, C_V)
+    a = carried_part(carried, layout, C_A)
+    u[:n] = u0[:n]
     u[iz] = z_end
     if idx[X_PRESCRIBED]:
         u[ix] = x_end
@@ -133,33 +205,40 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
         for i in range(n):
             u[i] = u0[i] + dudz0[i] * dz
     else:
-        for i in range(n, n_all):
+        for i in range(n, u.shape[0]):
             v[i] = (u[i] - u0[i]) / h
         newmark_predict(u, v, a, u0, v0, a0, dudz0, dz - h * v0[iz], h, beta, gamma, n)
     f_c, S_c, stick_c, elem_c, slider_c = history
-    cstate = (f_c, S_c, stick_c)
     status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
         u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma, rtol,
         force_floor, max_iter, contraction, min_step, lu, piv, have_lu, beta_d, beam, link,
-        contact, cstate, cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk, reach)
-    out = np.zeros(N_SCALAR + spec[2][7] + spec[3][0].shape[0])
+        contact, (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk,
+        reach)
     if status != CONVERGED:
-        return (status, its, norm, scale, u, v, a, f0, dudz0, lu, piv, have_lu,
-                f_c, S_c, stick_c, elem_c, slider_c, energy0, out, ev[5], ev[6], np.nan)
+        return (status, its, norm, scale, carried, lu, piv, have_lu, stick_c, elem_c, slider_c,
+                np.nan)
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
-    dudz = dudz0
+    carried_part(carried, layout, C_F0)[:] = ev[0]
+    dudz = carried_part(carried, layout, C_DUDZ)
     if abs(dz) > secant_min_dz:
-        dudz = (u[:n] - u0[:n]) / dz                # secant predictor of the next step
+        dudz[:] = (u[:n] - u0[:n]) / dz             # secant predictor of the next step
+    else:
+        dudz[:] = dudz0
     f, S, stick, elem, slider_new, work = commit_history(
         ev[9], ev[11], ev[12], ev[10], ev[13], ev[14], ev[15], ev[16], ev[17], history, model,
         cparams[5], cand_lo, cand_hi)
+    carried_part(carried, layout, C_CONTACT_F)[:] = f
+    carried_part(carried, layout, C_CONTACT_S)[:] = S
+    carried_part(carried, layout, C_LOCAL)[:] = ev[5].ravel()
+    carried_part(carried, layout, C_LENGTH)[:] = ev[6]
     energy = energy0 + work
-    beam_outputs(ev, u, energy, spec, out)
+    carried_part(carried, layout, C_ENERGY)[0] = energy
+    beam_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
     stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
-    return (status, its, norm, scale, u, v, a, ev[0], dudz, lu, piv, have_lu,
-            f, S, stick, elem, slider_new, energy, out, ev[5], ev[6], stiffness)
+    return (status, its, norm, scale, carried, lu, piv, have_lu, unchanged_or(stick_c, stick),
+            unchanged_or(elem_c, elem), unchanged_or(slider_c, slider_new), stiffness)
 
 
 @njit(cache=True)
@@ -188,39 +267,42 @@ def static_stiffness(u, h, system, history, seat_z):
 
 
 @njit(cache=True)
-def run(k0, h, z, x, quasi_static, carried, jacobian, control, system, spec, record):
+def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
     sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),
     and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
     z, x (n,), slip, stick, friction force (n, n_c)).
 
-    carried = (u, v, a, f0, du/dz, energy, t, history, local forces, lengths) at sample
-    k0 − 1; jacobian = (lu, piv, have_lu, step size it is for); control, system, spec as
+    carried = (carried vector (``CarriedLayout``), t, history) at sample k0 − 1;
+    jacobian = (lu, piv, have_lu, step size it is for); control, constants, layout as
     ``advance``. Stops after the last sample, at a step that does not converge (for
     Python to cut it) or after a step that moved a contact to another segment (the
     system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
     the history and size of the last step)."""
-    u, v, a, f0, dudz, energy, t, history, local, length = carried
+    flat, t, history = carried
     lu, piv, have_lu, h_lu = jacobian
     outputs, stiffness, t_rec, z_rec, x_rec, slip, stick, friction = record
-    idx = spec[0]
+    idx = constants.spec[0]
     before, h_last = history, 0.0
     for k in range(k0, h.shape[0]):
         keep = have_lu and (quasi_static or h[k] == h_lu)
-        r = advance(u, v, a, f0, dudz, energy, z[k], x[k], h[k], quasi_static, control, lu, piv,
-                    keep, system, history, spec, True)
+        r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
+                    carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
+                    carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
+                    z[k], x[k], h[k], quasi_static, control, lu, piv, keep, constants, history,
+                    layout, True)
         if r[0] != CONVERGED:
-            return (k, True, (u, v, a, f0, dudz, energy, t, history, local, length),
-                    (lu, piv, have_lu, h_lu), before, h_last)
-        u, v, a, f0, dudz, lu, piv, have_lu = r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]
-        before, history, h_last, h_lu = history, (r[12], r[13], r[14], r[15], r[16]), h[k], h[k]
-        energy, t, local, length = r[17], t + h[k], r[19], r[20]
-        outputs[k] = r[18]
-        stiffness[k] = r[21]
+            return (k, True, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
+        flat, lu, piv, have_lu = r[4], r[5], r[6], r[7]
+        before, h_last, h_lu = history, h[k], h[k]
+        history = (carried_part(flat, layout, C_CONTACT_F), carried_part(flat, layout, C_CONTACT_S),
+                   r[8], r[9], r[10])
+        t += h[k]
+        outputs[k] = carried_part(flat, layout, C_OUTPUTS)
+        stiffness[k] = r[11]
+        u = carried_part(flat, layout, C_U)
         t_rec[k], z_rec[k], x_rec[k] = t, u[idx[SEAT_Z]], u[idx[SEAT_X]]
         friction[k], slip[k], stick[k] = history[0], history[1], history[2]
         if np.any(history[3] != before[3]):
-            return (k + 1, False, (u, v, a, f0, dudz, energy, t, history, local, length),
-                    (lu, piv, have_lu, h_lu), before, h_last)
-    return (h.shape[0], False, (u, v, a, f0, dudz, energy, t, history, local, length),
-            (lu, piv, have_lu, h_lu), before, h_last)
+            return (k + 1, False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
+    return (h.shape[0], False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)

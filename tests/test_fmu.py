@@ -228,6 +228,30 @@ def test_fmu2slave_loop_reproduces_dynamic(fmu):
         assert_close(rows[:, j], reference(ref, name))
 
 
+def test_every_way_of_reading_the_outputs_gives_the_same_values(fmu):
+    """fmi2GetReal answers a list of outputs from the model's outputs vector in one
+    gather; one output at a time, a list mixed with inputs (read variable by variable)
+    and fmi2GetInteger for stress.max_leaf give the same numbers, and all are the
+    model's own step outputs."""
+    _, md, _ = fmu
+    reals = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    inst = Instance(fmu, "reads")
+    inst.initialize({"z": 0.03})
+    assert inst.step({"z": 0.031}) == 0
+    together = inst.get(reals)
+    assert [inst.get([name])[0] for name in reals] == together
+    mixed = inst.get(["z"] + reals[::-1] + ["vz"])
+    assert mixed[1:-1] == together[::-1] and mixed[0] == 0.031 and mixed[-1] == 0.0
+    ref = LeafSpring("taper-4leaf")
+    ref.quasi_static([0.0, 0.03])
+    out = ref.step(H, 0.031)
+    named = dict(zip(reals, together))
+    assert named["Fz"] == out["Fz"] and named["stiffness"] == out["stiffness"]
+    assert named["stress.leaf[4]"] == out["stress_leaf"][3] and named["gauge[3]"] == out["gauge"][2]
+    assert inst.fmu.getInteger([inst.vr["stress.max_leaf"]]) == [int(out["stress_max_leaf"])]
+    inst.free()
+
+
 def test_initialization_is_the_quasi_static_path_to_input_z(fmu):
     ref = LeafSpring("taper-4leaf").quasi_static([0.0, 0.04])
     inst = Instance(fmu, "init")
@@ -535,7 +559,7 @@ def test_convergence_failure_is_discarded(fmu, good_path, monkeypatch):
         raise ConvergenceError(f"step not converged at t = {self.t:g} s, z -> {z_end:g} m")
 
     with monkeypatch.context() as m:      # the FMU runs in this interpreter: same class
-        m.setattr(LeafSpring, "step", fail)
+        m.setattr(LeafSpring, "advance", fail)
         assert inst.step({"z": 0.022}) == DISCARD
     assert inst.get() == good_path[0]
     assert "not converged" in inst.messages[-1][1] and "z -> 0.022 m" in inst.messages[-1][1]
@@ -555,7 +579,7 @@ def test_unexpected_errors_are_logged_not_raised(fmu, good_path, monkeypatch):
         raise KeyError("a bug in the model")
 
     with monkeypatch.context() as m:
-        m.setattr(LeafSpring, "step", bug)
+        m.setattr(LeafSpring, "advance", bug)
         assert inst.step({"z": 0.022}) == DISCARD
     assert inst.messages[-1][0] == 3 and "a bug in the model" in inst.messages[-1][1]
     assert inst.get() == good_path[0]
@@ -579,7 +603,8 @@ def test_bad_installed_deflection_is_retried_by_do_step(fmu):
 # ---------------------------------------------------------------- outside this interpreter
 
 def test_fmu_runs_from_its_own_resources_in_a_fresh_python(fmu, tmp_path):
-    # the unpacked FMU of the fixture: numba's cache there serves the C host test too
+    # the unpacked FMU of the fixture: numba's cache there serves the C host test too; the
+    # first run compiles every kernel (about two minutes on a slow machine)
     # os._exit: skip the interpreter's teardown, where pythonfmu 0.7.0 now and then
     # corrupts the heap after all FMI calls have returned (docs/fmu.md)
     script = textwrap.dedent(f"""
@@ -593,7 +618,7 @@ def test_fmu_runs_from_its_own_resources_in_a_fresh_python(fmu, tmp_path):
     """)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     package_file, fz = run.stdout.split()[-2:]
     assert package_file.endswith(os.path.join("resources", "leafspring_fmu", "__init__.py"))

@@ -255,12 +255,12 @@ def test_a_rig_path_step_that_fails_in_the_compiled_loop_is_cut_in_python(monkey
     the compiled loop hands it to Python, which cuts it; the answer is the fine path's."""
     import leafspring_fmu.model as model
     handed = []
-    original = model.LeafSpring.step
-    monkeypatch.setattr(model.LeafSpring, "step",
+    original = model.LeafSpring.advance
+    monkeypatch.setattr(model.LeafSpring, "advance",
                         lambda self, *a, **k: handed.append(a[1]) or original(self, *a, **k))
     coarse = LeafSpring(frictionless()).quasi_static([0.06], increment=0.06)
     assert handed == [0.06]                                     # the loop gave the step up
-    monkeypatch.setattr(model.LeafSpring, "step", original)
+    monkeypatch.setattr(model.LeafSpring, "advance", original)
     fine = LeafSpring(frictionless()).quasi_static([0.06], increment=0.5e-3)
     assert len(coarse.Fz) == 2
     assert coarse.Fz[-1] == pytest.approx(fine.Fz[-1], rel=1e-8)

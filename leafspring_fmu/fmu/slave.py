@@ -22,6 +22,7 @@ import sys
 import traceback
 from pathlib import Path
 
+import numpy as np
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
@@ -33,6 +34,7 @@ from .variables import fmu_variables
 DESIGN_FILE = "design.toml"     # in the FMU's resources/
 REDUCED_BODY_FILE = "reduced_body.npz"    # in resources/ of a modal FMU: the Craig-Bampton leaves
 STATE_FORMAT = 2                # version of the pickled FMU state (2: outputs as one vector)
+MAX_READ_PLANS = 64             # value-reference lists of fmi2GetReal remembered per instance
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 # pythonfmu 0.7.0's loader (findClass in its C++) executes the entry script again at every
 # fmi2Instantiate and then releases a reference to the script's module namespace that it
@@ -97,8 +99,8 @@ class LeafSpringSlave(Fmi2Slave):
         self._variables = fmu_variables(self.design)
         self._values = {v.name: v.start for v in self._variables if v.causality != "output"}
         self._parameters = {v.name: v for v in self._variables if v.key and v.causality == "parameter"}
-        self._out = self._no_outputs()
         self._output_refs = set()
+        self._output_of_reference = {}  # value reference → Variable of each output
         self._spring = None             # LeafSpring, made when initialization ends
         self._options = None            # (quasi_static, seat_x_prescribed) of self._spring
         self._initialized = False       # exitInitializationMode has been called
@@ -112,18 +114,16 @@ class LeafSpringSlave(Fmi2Slave):
         self._real_getters = {vr: var.getter for vr, var in self.vars.items() if isinstance(var, Real)}
         self._real_setters = {vr: var.setter for vr, var in self.vars.items()
                               if isinstance(var, Real) and var.setter is not None}
+        self._read_plans = {}           # fmi2GetReal's value-reference lists → ``_read_plan``
 
     # ------------------------------------------------------------------ variables
 
     def _register(self, v):
-        """Register one table entry with pythonfmu; getters read ``_values``/``_out``."""
+        """Register one table entry with pythonfmu; getters read ``_values`` or the
+        model's outputs (``_output_vector``)."""
         if v.causality == "output":
-            if v.key == "stiffness":
-                getter = self._read_stiffness
-            elif v.index is None:
-                getter = lambda key=v.key: self._out[key]
-            else:
-                getter = lambda key=v.key, i=v.index: self._out[key][i]
+            getter = self._read_stiffness if v.key == "stiffness" else (
+                lambda v=v: self._output_vector()[self._output_position(v)])
             setter = None
         else:
             getter = lambda name=v.name: self._values[name]
@@ -136,12 +136,13 @@ class LeafSpringSlave(Fmi2Slave):
         self.register_variable(scalar, nested=False)
         if v.causality == "output":
             self._output_refs.add(scalar.value_reference)
+            self._output_of_reference[scalar.value_reference] = v
 
     def _read_stiffness(self):
         """The stiffness output; once the master reads it, the next steps compute it within
         the model's step (cheaper than on request)."""
         self._stiffness_wanted = True
-        return self._out["stiffness"]
+        return 0.0 if self._spring is None else self._spring.stiffness()
 
     def _set(self, name, value):
         if self._initialized and name in ("quasi_static", "seat_x_prescribed"):
@@ -182,8 +183,8 @@ class LeafSpringSlave(Fmi2Slave):
                 return self._discard(current_time, exc.problems)
             self._parameters_dirty = False
         try:
-            self._out = self._spring.step(step_size, z_end, v["x"] if self._options[1] else None,
-                                          stiffness=self._stiffness_wanted)
+            self._spring.advance(step_size, z_end, v["x"] if self._options[1] else None,
+                                 stiffness=self._stiffness_wanted)
         except (ConvergenceError, ValueError) as exc:
             return self._discard(current_time, [str(exc)])
         return True
@@ -191,12 +192,59 @@ class LeafSpringSlave(Fmi2Slave):
     @_never_raise(lambda vrs: [math.nan] * len(vrs))
     def get_real(self, vrs):
         self._follow_inputs(vrs)
+        key = tuple(vrs)
+        plan = self._read_plans.get(key)
+        if plan is None:
+            plan = self._read_plan(key)
+            if len(self._read_plans) < MAX_READ_PLANS:
+                self._read_plans[key] = plan
+        positions, stiffness_at = plan
+        if positions is not None:                   # outputs only: one gather
+            values = self._output_vector()[positions].tolist()
+            for i in stiffness_at:
+                values[i] = self._read_stiffness()
+            return values
         getters = self._real_getters
         try:
             return [float(getters[vr]()) for vr in vrs]
         except KeyError:
             bad = [vr for vr in vrs if vr not in getters]
             raise TypeError(f"valueReference {bad[0]} is not a Real variable of this FMU") from None
+
+    def _read_plan(self, vrs):
+        """How fmi2GetReal answers ``vrs`` (a master asks for the same list at every step):
+        (their positions in the model's outputs vector (int array; ``stiffness`` at 0), the
+        indices in ``vrs`` of ``stiffness``) if all are Real outputs, else (None, ())."""
+        positions, stiffness_at = [], []
+        for i, vr in enumerate(vrs):
+            v = self._output_of_reference.get(vr)
+            if v is None or v.type != "Real":
+                return None, ()
+            if v.key == "stiffness":
+                stiffness_at.append(i)
+                positions.append(0)
+            else:
+                positions.append(self._output_position(v))
+        return np.array(positions, dtype=np.intp), tuple(stiffness_at)
+
+    def _output_position(self, v) -> int:
+        """Where output ``v`` (not ``stiffness``) sits in the model's outputs vector."""
+        return self._output_starts[v.key] + (v.index or 0)
+
+    @functools.cached_property
+    def _output_starts(self) -> dict:
+        """Output key → its (first) position in the model's outputs vector."""
+        from ..step_kernel import N_SCALAR, OUTPUT_NAMES    # lazy: the build needs no model
+        starts = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+        starts.update(stress_leaf=N_SCALAR, gauge=N_SCALAR + len(self.design.leaves))
+        return starts
+
+    def _output_vector(self):
+        """The outputs vector (``step_kernel`` layout) of the model's current state; before
+        there is a model (and if its initialization failed) zeros with stress.max_leaf 1."""
+        if self._spring is None:
+            return self._no_outputs
+        return self._spring.state.outputs
 
     @_never_raise(lambda vrs: [0] * len(vrs))
     def get_integer(self, vrs):
@@ -247,7 +295,7 @@ class LeafSpringSlave(Fmi2Slave):
             self.log("initialization to the installed deflection failed, the spring stays "
                      "in its free shape; doStep retries: " + "; ".join(problems), Fmi2Status.error)
             return False
-        self._spring, self._out = spring, spring.outputs()
+        self._spring = spring
         self._options = (bool(v["quasi_static"]), bool(v["seat_x_prescribed"]))
         self._stale = self._parameters_dirty = False
         return True
@@ -263,11 +311,11 @@ class LeafSpringSlave(Fmi2Slave):
         return LeafSpring(self.design, quasi_static=quasi_static, seat_x_prescribed=seat_x_prescribed,
                           fidelity=self.fidelity, **extra)
 
-    def _no_outputs(self) -> dict:
-        """Outputs before the first initialization (and if it fails): zeros."""
-        out = {v.key: 0.0 for v in self._variables if v.causality == "output"}
-        out.update(stress_max_leaf=1, stress_leaf=[0.0] * len(self.design.leaves),
-                   gauge=[0.0] * len(self.design.gauges))
+    @functools.cached_property
+    def _no_outputs(self):
+        """The outputs vector before there is a model: zeros, stress.max_leaf 1."""
+        out = np.zeros(self._output_starts["gauge"] + len(self.design.gauges))
+        out[self._output_starts["stress_max_leaf"]] = 1.0
         return out
 
     def _model_parameters(self) -> dict:
@@ -330,7 +378,6 @@ class LeafSpringSlave(Fmi2Slave):
             spring.set_state(state["model"])
         self._spring, self._options = spring, state["options"]
         self._values = dict(state["values"])
-        self._out = self._no_outputs() if spring is None else spring.outputs()
         self._stale = state["stale"]
         # the next step applies the state's parameters, whatever the spring had before
         self._parameters_dirty = spring is not None

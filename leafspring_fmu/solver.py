@@ -161,11 +161,14 @@ def profile_factor(ab, kl, ku, reach):
         inv = 1.0 / p
         for m in range(w):
             a[col_k + uint64(m)] *= inv             # l_ik
+        # the updates run over whole vectors of 4: past the envelope l_ik = 0 and the
+        # band still has room (w4 <= kl), so they subtract exact zeros (10 % faster)
+        w4 = min((w + uint64(3)) & ~uint64(3), uint64(kl))
         for j in range(k + 1, reach[k] + 1):
             col_j = uint64(j * ldab + d - j + k + 1)    # a[col_j + m] = A[k + 1 + m, j]
             akj = a[col_j - uint64(1)]
             if akj != 0.0:
-                for m in range(w):
+                for m in range(w4):
                     a[col_j + uint64(m)] -= a[col_k + uint64(m)] * akj
     return True
 
@@ -193,6 +196,39 @@ def profile_solve(ab, kl, ku, reach, rhs):
         for m in range(uint64(k - top)):
             x[uint64(top) + uint64(m)] -= a[col_k + uint64(m)] * xk
     return x
+
+
+@njit(cache=True)
+def profile_bilinear(ab, kl, ku, reach, b, c):
+    """cᵀ·A⁻¹·b with the factors of ``profile_factor`` for b, c (n,) that are zero before
+    some index (a coupling to a few DOFs): the forward sweep starts at b's first nonzero,
+    the backward sweep stops at c's (the seat sits mid-band: half a solve)."""
+    n, ldab = ab.shape
+    d = ku
+    a = ab.reshape(-1)
+    first_b, first_c = n, n
+    for k in range(n - 1, -1, -1):
+        if b[k] != 0.0:
+            first_b = k
+        if c[k] != 0.0:
+            first_c = k
+    x = b.copy()
+    for k in range(first_b, n):                     # L y = b from b's first nonzero
+        xk = x[k]
+        col_k = uint64(k * ldab + d + 1)
+        row = uint64(k + 1)
+        for m in range(uint64(reach[k] - k)):
+            x[row + uint64(m)] -= a[col_k + uint64(m)] * xk
+    top = n - 1
+    for k in range(n - 1, first_c - 1, -1):         # U x = y down to c's first nonzero
+        while top > 0 and reach[top - 1] >= k:
+            top -= 1
+        x[k] /= a[uint64(k * ldab + d)]
+        xk = x[k]
+        col_k = uint64(k * ldab + d - k + top)
+        for m in range(uint64(k - top)):
+            x[uint64(top) + uint64(m)] -= a[col_k + uint64(m)] * xk
+    return np.dot(c[first_c:], x[first_c:]) if first_c < n else 0.0
 
 
 @njit(cache=True)

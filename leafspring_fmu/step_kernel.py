@@ -13,14 +13,18 @@ half a microsecond per array, a view of one costs a fifth of that.
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
+from numba import config as numba_config
 from numba import njit, types
 from numba.experimental import structref
 
 from .assembly import assemble_system
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
-from .solver import CONVERGED, factor, newmark_predict, newton_solve, pivoted_factor, solve
+from .solver import (CONVERGED, factor, newmark_predict, newton_solve, pivoted_factor,
+                     profile_bilinear, solve)
 from .stress import summarise
 
 OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -80,9 +84,16 @@ structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec"])
 
 
 @njit(cache=True)
-def step_constants(system, spec):
-    """The StepConstants of ``system`` and ``spec`` (as ``advance``)."""
+def _compiled_step_constants(system, spec):
     return StepConstants(system, spec)
+
+
+def step_constants(system, spec):
+    """The StepConstants of ``system`` and ``spec`` (as ``advance``); with numba's JIT
+    disabled (NUMBA_DISABLE_JIT=1, for debugging) a plain namespace of the two."""
+    if numba_config.DISABLE_JIT:
+        return SimpleNamespace(system=system, spec=spec)
+    return _compiled_step_constants(system, spec)
 
 
 @njit(cache=True)
@@ -262,8 +273,10 @@ def static_stiffness(u, h, system, history, seat_z):
     if not ok:
         return np.nan
     iz = seat_z - n
-    x = solve(lu, kl, ku, reach, piv, np.ascontiguousarray(ev[2][:, iz]))
-    return ev[4][iz, iz] - np.dot(ev[3][iz], x)
+    K_uz = np.ascontiguousarray(ev[2][:, iz])
+    if piv[0] == 0:                                  # unpivoted: the seat's half of a solve
+        return ev[4][iz, iz] - profile_bilinear(lu, kl, ku, reach, K_uz, ev[3][iz])
+    return ev[4][iz, iz] - np.dot(ev[3][iz], solve(lu, kl, ku, reach, piv, K_uz))
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from leafspring_fmu import LeafSpring
-from leafspring_fmu.solver import factor, pivoted_factor, solve
+from leafspring_fmu.solver import factor, pivoted_factor, profile_bilinear, solve
 
 KL = KU = 5
 
@@ -38,6 +38,21 @@ def test_profile_lu_solves_like_numpy():
     assert ok and piv[0] == 0
     x = solve(lu, KL, KU, reach, piv, b)
     np.testing.assert_allclose(x, np.linalg.solve(0.7 * A + np.diag(mass), b), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.parametrize("first_b, first_c", [(27, 31), (31, 27), (0, 0), (59, 59)])
+def test_bilinear_form_of_the_inverse_sweeps_only_where_b_and_c_are_nonzero(first_b, first_c):
+    """cᵀA⁻¹b with b zero before first_b and c before first_c (as the seat couples to a
+    few DOFs mid-band) equals the dense answer."""
+    rng = np.random.default_rng(5)
+    n = 60
+    A, band, reach = _profile_matrix(rng, n)
+    b, c = rng.normal(size=n), rng.normal(size=n)
+    b[:first_b], c[:first_c] = 0.0, 0.0
+    lu, piv, ok = factor(band.copy(), 1.0, np.zeros(n), KL, KU, reach)
+    assert ok
+    assert profile_bilinear(lu, KL, KU, reach, b, c) == pytest.approx(c @ np.linalg.solve(A, b),
+                                                                       rel=1e-12)
 
 
 def test_a_matrix_that_needs_pivoting_goes_to_lapack():

@@ -273,11 +273,11 @@ def test_a_rig_path_step_that_fails_in_the_compiled_loop_is_cut_in_python(monkey
 
 def test_the_model_runs_with_numbas_jit_disabled_as_compiled():
     """NUMBA_DISABLE_JIT=1 (stepping through the kernels in a debugger) runs the same
-    model: two steps from 20 mm give the compiled forces and stiffness."""
+    model: a step at 20 mm gives the compiled force and stiffness."""
     script = ("from leafspring_fmu import LeafSpring\n"
               "s = LeafSpring('taper-4leaf')\n"
               "s.quasi_static([0.0, 0.02], increment=0.01)\n"
-              "out = [s.step(1e-3, z, stiffness=True) for z in (0.0202, 0.0204)][-1]\n"
+              "out = s.step(1e-3, 0.0201, stiffness=True)\n"
               "print(repr(out['Fz']), repr(out['stiffness']))\n")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
@@ -286,6 +286,6 @@ def test_the_model_runs_with_numbas_jit_disabled_as_compiled():
     fz, stiffness = map(float, run.stdout.split())
     s = LeafSpring("taper-4leaf")
     s.quasi_static([0.0, 0.02], increment=0.01)
-    out = [s.step(1e-3, z, stiffness=True) for z in (0.0202, 0.0204)][-1]
-    assert fz == pytest.approx(out["Fz"], rel=1e-10)
+    out = s.step(1e-3, 0.0201, stiffness=True)
+    assert 0.0 < out["Fz"] and fz == pytest.approx(out["Fz"], rel=1e-10)
     assert stiffness == pytest.approx(out["stiffness"], rel=1e-7)

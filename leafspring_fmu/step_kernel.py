@@ -36,8 +36,7 @@ FZ, FX, MY, FRONT_FX, FRONT_FZ, REAR_FX, REAR_FZ, TRAVEL, ENERGY, STRESS = range
 # support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
 # eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
-CARRIED = ("u", "v", "a", "f0", "dudz", "contact_f", "contact_S", "outputs", "local", "length",
-           "energy")
+# the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
  C_ENERGY) = range(11)
 
@@ -51,16 +50,15 @@ class CarriedLayout:
     def __init__(self, n_all: int, n: int, n_c: int, n_out: int, n_e: int):
         sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, 3 * n_e, n_e, 1)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        self.size = int(self.offsets[-1])
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         self._n_e = n_e
 
     def pack(self, parts) -> np.ndarray:
-        """The carried vector of ``parts`` (in the order of ``CARRIED``)."""
+        """The carried vector of ``parts`` (in the order above)."""
         return np.concatenate([np.ravel(part) for part in parts])
 
     def views(self, carried: np.ndarray) -> list:
-        """The parts of ``carried`` (views, in the order of ``CARRIED``; ``local`` as
+        """The parts of ``carried`` (views, in the order above; ``local`` as
         (n_e, 3), ``energy`` as a float)."""
         parts = [carried[s] for s in self._slices]
         parts[C_LOCAL] = parts[C_LOCAL].reshape(self._n_e, 3)
@@ -98,7 +96,7 @@ def step_constants(system, spec):
 
 @njit(cache=True)
 def carried_part(carried, offsets, part):
-    """Part ``part`` (an index of ``CARRIED``) of a carried vector (a view, 1-D)."""
+    """Part ``part`` (one of C_U … C_ENERGY) of a carried vector (a view, 1-D)."""
     return carried[offsets[part]:offsets[part + 1]]
 
 

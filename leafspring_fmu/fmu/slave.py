@@ -99,7 +99,6 @@ class LeafSpringSlave(Fmi2Slave):
         self._variables = fmu_variables(self.design)
         self._values = {v.name: v.start for v in self._variables if v.causality != "output"}
         self._parameters = {v.name: v for v in self._variables if v.key and v.causality == "parameter"}
-        self._output_refs = set()
         self._output_of_reference = {}  # value reference → Variable of each output
         self._spring = None             # LeafSpring, made when initialization ends
         self._options = None            # (quasi_static, seat_x_prescribed) of self._spring
@@ -135,7 +134,6 @@ class LeafSpringSlave(Fmi2Slave):
             description=v.description, getter=getter, setter=setter)
         self.register_variable(scalar, nested=False)
         if v.causality == "output":
-            self._output_refs.add(scalar.value_reference)
             self._output_of_reference[scalar.value_reference] = v
 
     def _read_stiffness(self):
@@ -270,7 +268,8 @@ class LeafSpringSlave(Fmi2Slave):
     def _follow_inputs(self, vrs):
         """Before initialization ends, outputs asked for follow the inputs set so far
         (they are InitialUnknowns depending on z and the parameters)."""
-        if self._stale and not self._initialized and not self._output_refs.isdisjoint(vrs):
+        if (self._stale and not self._initialized
+                and not self._output_of_reference.keys().isdisjoint(vrs)):
             self._initialize()
 
     def _initialize(self) -> bool:

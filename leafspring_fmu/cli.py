@@ -16,6 +16,7 @@ COMMANDS = {
     "paper": ("leafspring_fmu.commands.paper", "every experiment of the source paper, with figures"),
     "modal": ("leafspring_fmu.commands.modal", "natural frequencies: beam vs 3D solid fidelity"),
     "designs": ("leafspring_fmu.commands.designs", "list the built-in designs, or show one"),
+    "warmup": ("leafspring_fmu.commands.warmup", "fill the kernel cache for a design or an FMU (fast starts)"),
 }
 
 

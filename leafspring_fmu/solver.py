@@ -12,10 +12,11 @@ from dataclasses import dataclass
 
 import llvmlite.binding as llvm
 import numpy as np
-from numba import njit, types, uint64
+from numba import types, uint64
 from numba.extending import get_cython_function_address
 from scipy.linalg import lapack
 
+from .kernel_cache import kernel
 from .assembly import assemble_system
 
 
@@ -56,7 +57,7 @@ class BandedLU:
         return x
 
 
-@njit(cache=True)
+@kernel
 def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     """Generalized-α residual of the unknowns, (n,), and its max norm."""
     res = np.empty(n)
@@ -69,7 +70,7 @@ def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     return res, norm
 
 
-@njit(cache=True)
+@kernel
 def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
     """Predictor of the unknowns (in place): constant-velocity extrapolation plus the
     static following ``dudz`` of how far the seat leads its own extrapolation
@@ -80,7 +81,7 @@ def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
         v[i] = v0[i] + h * ((1.0 - gamma) * a0[i] + gamma * a[i])
 
 
-@njit(cache=True)
+@kernel
 def newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n):
     """u += du for the unknowns and the Newmark acceleration and velocity that go with it
     (in place)."""
@@ -99,7 +100,7 @@ _dgbtrf = types.ExternalFunction("leafspring_dgbtrf", types.void(*[_VP] * 8))
 _dgbtrs = types.ExternalFunction("leafspring_dgbtrs", types.void(*[_VP] * 11))
 
 
-@njit(cache=True)
+@kernel
 def lapack_band(band, kl):
     """The band (n, kl + ku + 1) with the kl rows on top that LAPACK's pivoted LU fills."""
     n, ldab = band.shape
@@ -108,7 +109,7 @@ def lapack_band(band, kl):
     return ab
 
 
-@njit(cache=True)
+@kernel
 def band_factor(ab, kl, ku, piv):
     """In-place LU of ``ab`` (n, 2kl+ku+1) = LAPACK column-major (``lapack_band``);
     returns info."""
@@ -119,7 +120,7 @@ def band_factor(ab, kl, ku, piv):
     return dims[4]
 
 
-@njit(cache=True)
+@kernel
 def band_solve(ab, kl, ku, piv, rhs):
     """Solve with the factors of ``band_factor``; returns a new vector."""
     n, ldab = ab.shape
@@ -138,7 +139,7 @@ PIVOT_FLOOR = 1e-13     # smallest pivot of the LU without pivoting, relative to
 # The profile LU and its solves index the band as a flat vector with unsigned offsets:
 # numba checks every signed index for wrap-around (negative indices), which keeps LLVM
 # from vectorising these short inner loops (3x slower).
-@njit(cache=True)
+@kernel
 def profile_factor(ab, kl, ku, reach):
     """In-place LU without pivoting of the band ``ab`` (n, kl+ku+1) (the storage of
     ``assembly.BandedAssembler``), inside the envelope: column k of L and row k of U end at row/column ``reach[k]``
@@ -173,7 +174,7 @@ def profile_factor(ab, kl, ku, reach):
     return True
 
 
-@njit(cache=True)
+@kernel
 def profile_solve(ab, kl, ku, reach, rhs):
     """Solve with the factors of ``profile_factor`` (same ``reach``); returns a new vector."""
     n, ldab = ab.shape
@@ -198,7 +199,7 @@ def profile_solve(ab, kl, ku, reach, rhs):
     return x
 
 
-@njit(cache=True)
+@kernel
 def profile_bilinear(ab, kl, ku, reach, b, c):
     """cᵀ·A⁻¹·b with the factors of ``profile_factor`` for b, c (n,) that are zero before
     some index (a coupling to a few DOFs): the forward sweep starts at b's first nonzero,
@@ -231,7 +232,7 @@ def profile_bilinear(ab, kl, ku, reach, b, c):
     return np.dot(c[first_c:], x[first_c:]) if first_c < n else 0.0
 
 
-@njit(cache=True)
+@kernel
 def factor(band, weight, diag, kl, ku, reach):
     """LU factors of weight·band + diag(diag) without pivoting, in place of ``band``
     (n, kl+ku+1). Returns (factors, pivots, ok); pivots[0] == 0 marks unpivoted factors
@@ -244,7 +245,7 @@ def factor(band, weight, diag, kl, ku, reach):
     return band, np.zeros(band.shape[0], dtype=np.int32), profile_factor(band, kl, ku, reach)
 
 
-@njit(cache=True)
+@kernel
 def pivoted_factor(band, weight, diag, kl, ku):
     """LAPACK's pivoted LU of weight·band + diag(diag) (band intact). Returns (factors,
     pivots, ok)."""
@@ -257,7 +258,7 @@ def pivoted_factor(band, weight, diag, kl, ku):
     return lu, piv, band_factor(lu, kl, ku, piv) == 0
 
 
-@njit(cache=True)
+@kernel
 def solve(lu, kl, ku, reach, piv, rhs):
     """Solve with the factors of ``factor``; returns a new vector."""
     if piv.shape[0] > 0 and piv[0] == 0:
@@ -268,7 +269,7 @@ def solve(lu, kl, ku, reach, piv, rhs):
 CONVERGED, NOT_CONVERGED, SINGULAR, NON_FINITE = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@kernel
 def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
     if quasi_static:
         for i in range(n):
@@ -277,7 +278,7 @@ def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
         newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n)
 
 
-@njit(cache=True)
+@kernel
 def _mask(ev):
     """Friction and contact status of an evaluation: stick flags, closed flags, slider."""
     stick, Fn = ev[12], ev[9]
@@ -289,7 +290,7 @@ def _mask(ev):
     return m
 
 
-@njit(cache=True)
+@kernel
 def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma,
                  rtol, force_floor, max_iter, contraction, min_step, lu, piv, have_lu,
                  beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,

@@ -17,9 +17,10 @@ from types import SimpleNamespace
 
 import numpy as np
 from numba import config as numba_config
-from numba import njit, types
+from numba import types
 from numba.experimental import structref
 
+from .kernel_cache import kernel
 from .assembly import assemble_system
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
@@ -81,7 +82,7 @@ class StepConstants(structref.StructRefProxy):
 structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec"])
 
 
-@njit(cache=True)
+@kernel
 def _compiled_step_constants(system, spec):
     return StepConstants(system, spec)
 
@@ -94,20 +95,20 @@ def step_constants(system, spec):
     return _compiled_step_constants(system, spec)
 
 
-@njit(cache=True)
+@kernel
 def carried_part(carried, offsets, part):
     """Part ``part`` (one of C_U … C_ENERGY) of a carried vector (a view, 1-D)."""
     return carried[offsets[part]:offsets[part + 1]]
 
 
-@njit(cache=True)
+@kernel
 def unchanged_or(old, new):
     """``old`` if ``new`` holds the same values (handing an input array back to Python
     costs nothing), else ``new``."""
     return old if np.array_equal(old, new) else new
 
 
-@njit(cache=True)
+@kernel
 def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
     """Seat force, frame loads at the eyes, shackle travel and friction work into ``out``
     (the outputs that do not depend on how the leaves are modelled). R, u: (n_all,)."""
@@ -125,7 +126,7 @@ def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
     out[ENERGY] = energy
 
 
-@njit(cache=True)
+@kernel
 def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
     """Wind-up moment My (N·m, counter-clockwise in x–z) about the seat point from the
     end forces of the clamp-edge elements at their clamp nodes (X0, dofs: (n_half, ...))."""
@@ -139,7 +140,7 @@ def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
     return M
 
 
-@njit(cache=True)
+@kernel
 def beam_outputs(ev, u, energy, spec, out):
     """All outputs of an evaluation tuple of ``assemble_system`` at u (n_all,) into
     ``out``; spec = (support DOF indices, (clamp elements, their clamp-node X0 and DOFs,
@@ -152,7 +153,7 @@ def beam_outputs(ev, u, energy, spec, out):
     summarise(ev[5], ev[6], stations, gauges, out[STRESS:])
 
 
-@njit(cache=True)
+@kernel
 def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, slider_N, history,
                    model, k_t, cand_lo, cand_hi):
     """Friction history after a converged step from the evaluation there (contact normal
@@ -175,7 +176,7 @@ def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, sl
     return f, S_new, stick_new, elem, slider, work + sw
 
 
-@njit(cache=True)
+@kernel
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
             have_lu, constants, history, layout, with_stiffness):
     """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
@@ -250,7 +251,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
             unchanged_or(elem_c, elem), unchanged_or(slider_c, slider_new), stiffness)
 
 
-@njit(cache=True)
+@kernel
 def static_stiffness(u, h, system, history, seat_z):
     """Static tangent dFz/dz (N/m) at u (n_all,) with the friction law's tangent of a
     step of size h from ``history`` (sticking contacts stick), no inertia, no damping:
@@ -277,7 +278,7 @@ def static_stiffness(u, h, system, history, seat_z):
     return ev[4][iz, iz] - np.dot(ev[3][iz], solve(lu, kl, ku, reach, piv, K_uz))
 
 
-@njit(cache=True)
+@kernel
 def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
     sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),

@@ -18,16 +18,19 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
 from fmpy.validation import validate_fmu
 
+import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.cli import main
 from leafspring_fmu.design import design_path
 from leafspring_fmu.errors import ConvergenceError
+from leafspring_fmu.fmu.bundle import bundle_name
 
 H = 1e-3                  # communication step (s)
 DISCARD = 2               # fmi2Discard
 OUTPUTS = ["Fz", "Fx", "My", "front_eye.Fx", "front_eye.Fz", "rear_eye.Fx", "rear_eye.Fz",
            "shackle.travel", "stress.max", "stress.max_position", "stress.leaf[1]",
            "stress.leaf[4]", "gauge[1]", "gauge[3]", "energy.dissipated", "stiffness"]
+BUNDLE = bundle_name(Path(leafspring_fmu.__file__).parent)   # the FMUs' copy of the package
 REF_KEYS = {"front_eye.Fx": "front_eye_Fx", "front_eye.Fz": "front_eye_Fz",
             "rear_eye.Fx": "rear_eye_Fx", "rear_eye.Fz": "rear_eye_Fz",
             "shackle.travel": "shackle_travel", "stress.max": "stress_max",
@@ -115,6 +118,12 @@ class Instance:
         self.fmu.freeInstance()
 
 
+def fmu_module(name: str):
+    """Module ``name`` of the FMUs' own copy of the package, as the FMU imported it into
+    this interpreter (what a test patches to reach the code the FMU runs)."""
+    return sys.modules[f"{BUNDLE}.{name}"]
+
+
 def sine_path(z0=0.02, amplitude=3e-3, frequency=8.0, n=25):
     t = np.arange(n + 1) * H
     return t, z0 + amplitude * np.sin(2 * np.pi * frequency * t)
@@ -171,11 +180,12 @@ def test_resources_carry_design_package_and_requirements(fmu):
         assert z.read("resources/design.toml") == design_path("taper-4leaf").read_bytes()
         requirements = z.read("resources/requirements.txt").decode().split()
     assert module == md.coSimulation.modelIdentifier
-    assert {f"resources/{module}.py", "resources/leafspring_fmu/model.py",
-            "resources/leafspring_fmu/fmu/slave.py", "resources/pythonfmu/fmi2slave.py"} <= names
+    assert {f"resources/{module}.py", f"resources/{BUNDLE}/model.py",
+            f"resources/{BUNDLE}/fmu/slave.py", "resources/pythonfmu/fmi2slave.py"} <= names
+    assert not any(n.startswith("resources/leafspring_fmu/") for n in names)
     # only what the slave imports: no CLI, plots or build (those need fmpy, matplotlib)
-    assert not {"resources/leafspring_fmu/cli.py", "resources/leafspring_fmu/plots.py",
-                "resources/leafspring_fmu/fmu/build.py"} & names
+    assert not {f"resources/{BUNDLE}/cli.py", f"resources/{BUNDLE}/plots.py",
+                f"resources/{BUNDLE}/fmu/build.py"} & names
     assert {r.split(">=")[0] for r in requirements} >= {"numpy", "scipy"}
     assert not {r.split(">=")[0] for r in requirements} & {"fmpy", "matplotlib", "pythonfmu"}
 
@@ -414,10 +424,13 @@ def test_modal_build_is_valid_and_ships_the_reduced_body(modal_fmu, modal_cache)
 
 
 @pytest.fixture
-def no_reduction_at_run_time(tmp_path, monkeypatch):
-    """Any reduction or cache use while the FMU runs fails the test."""
-    import leafspring_fmu.solid.body as body
-    import leafspring_fmu.solid.modal_spring as modal_spring
+def no_reduction_at_run_time(modal_fmu, tmp_path, monkeypatch):
+    """Any reduction or cache use while the FMU runs (its own copy of the package) fails
+    the test."""
+    import importlib
+    monkeypatch.syspath_prepend(str(Path(modal_fmu[2]) / "resources"))
+    body = importlib.import_module(f"{BUNDLE}.solid.body")
+    modal_spring = importlib.import_module(f"{BUNDLE}.solid.modal_spring")
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the FMU reduced or used the cache at run time")
@@ -556,10 +569,10 @@ def test_convergence_failure_is_discarded(fmu, good_path, monkeypatch):
     inst.step({"z": 0.021})
 
     def fail(self, h, z_end, x_end=None, quasi_static=None, stiffness=False):
-        raise ConvergenceError(f"step not converged at t = {self.t:g} s, z -> {z_end:g} m")
+        raise fmu_module("errors").ConvergenceError(f"step not converged at t = {self.t:g} s, z -> {z_end:g} m")
 
-    with monkeypatch.context() as m:      # the FMU runs in this interpreter: same class
-        m.setattr(LeafSpring, "advance", fail)
+    with monkeypatch.context() as m:      # the FMU's own copy of the model
+        m.setattr(fmu_module("model").LeafSpring, "advance", fail)
         assert inst.step({"z": 0.022}) == DISCARD
     assert inst.get() == good_path[0]
     assert "not converged" in inst.messages[-1][1] and "z -> 0.022 m" in inst.messages[-1][1]
@@ -579,7 +592,7 @@ def test_unexpected_errors_are_logged_not_raised(fmu, good_path, monkeypatch):
         raise KeyError("a bug in the model")
 
     with monkeypatch.context() as m:
-        m.setattr(LeafSpring, "advance", bug)
+        m.setattr(fmu_module("model").LeafSpring, "advance", bug)
         assert inst.step({"z": 0.022}) == DISCARD
     assert inst.messages[-1][0] == 3 and "a bug in the model" in inst.messages[-1][1]
     assert inst.get() == good_path[0]
@@ -612,7 +625,7 @@ def test_fmu_runs_from_its_own_resources_in_a_fresh_python(fmu, tmp_path):
         from fmpy import simulate_fmu
         r = simulate_fmu({str(fmu[2])!r}, stop_time=0.002, output_interval=0.001,
                          start_values={{"z": 0.02}}, output=["Fz"])
-        print(sys.modules["leafspring_fmu"].__file__)
+        print(sys.modules[{BUNDLE!r}].__file__)
         print(repr(float(r["Fz"][-1])), flush=True)
         os._exit(0)
     """)
@@ -621,7 +634,7 @@ def test_fmu_runs_from_its_own_resources_in_a_fresh_python(fmu, tmp_path):
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     package_file, fz = run.stdout.split()[-2:]
-    assert package_file.endswith(os.path.join("resources", "leafspring_fmu", "__init__.py"))
+    assert package_file.endswith(os.path.join("resources", BUNDLE, "__init__.py"))
     ref = LeafSpring("taper-4leaf")
     ref.quasi_static([0.0, 0.02])
     ref.step(H, 0.02)

@@ -5,71 +5,27 @@ closure follows every import (also those inside functions) of ``fmu/slave.py`` a
 ``model.py``, and the module-level imports of the package ``__init__`` files (their lazy
 ``__getattr__`` attributes, e.g. ``build_fmu``, are not followed). Third-party imports
 become ``requirements.txt`` lines, pinned from below to the versions installed here.
+The copy is a package of its own name (``bundle_name``): the package's modules import
+each other only relatively, so the copy runs as it is.
 """
 from __future__ import annotations
 
-import ast
+import hashlib
 import sys
 from importlib import metadata
 from pathlib import Path
+
+from ..source_closure import import_closure, imports_by_name
 
 PACKAGE = "leafspring_fmu"
 ROOTS = ("fmu/slave.py", "model.py")
 BUNDLED_BY_PYTHONFMU = {"pythonfmu"}
 
 
-def _imports(tree: ast.Module, init: bool):
-    """(level, module, names) of the imports of a module; of an ``__init__`` only those
-    at module level."""
-    nodes = tree.body if init else ast.walk(tree)
-    for node in nodes:
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                yield 0, alias.name, ()
-        elif isinstance(node, ast.ImportFrom):
-            yield node.level, node.module or "", tuple(a.name for a in node.names)
-
-
-def _module_file(package_dir: Path, dotted: str):
-    """The file of package module ``dotted`` (relative to the package), or None."""
-    base = package_dir.joinpath(*dotted.split(".")) if dotted else package_dir
-    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
 def runtime_closure(package_dir: Path) -> tuple[list[Path], set[str]]:
     """Package files the slave can import (relative paths) and the top-level names of
     the other modules they import."""
-    todo = [package_dir / r for r in ROOTS]
-    todo += [p for p in package_dir.rglob("__init__.py")
-             if any(str((package_dir / r).parent).startswith(str(p.parent)) for r in ROOTS)]
-    seen, external = set(), set()
-    while todo:
-        path = todo.pop()
-        if path in seen:
-            continue
-        seen.add(path)
-        here = path.parent.relative_to(package_dir).parts
-        for level, module, names in _imports(ast.parse(path.read_text()), path.name == "__init__.py"):
-            if level == 0:
-                top = module.split(".")[0]
-                if top != PACKAGE:
-                    external.add(top)
-                    continue
-                parts = module.split(".")[1:]
-            else:
-                parts = list(here[:len(here) - (level - 1)] if level > 1 else here)
-                parts += module.split(".") if module else []
-            dotted = ".".join(parts)
-            for target in [dotted] + [f"{dotted}.{n}" if dotted else n for n in names]:
-                found = _module_file(package_dir, target)
-                if found is not None:
-                    todo.append(found)
-                    todo += [d / "__init__.py" for d in found.parents
-                             if d != package_dir and package_dir in d.parents]
-    return sorted(p.relative_to(package_dir) for p in seen), external
+    return import_closure(package_dir, ROOTS, PACKAGE)
 
 
 def requirements(external: set[str]) -> list[str]:
@@ -84,10 +40,29 @@ def requirements(external: set[str]) -> list[str]:
     return sorted(lines)
 
 
-def copy_runtime(package_dir: Path, dest: Path) -> list[str]:
-    """Copy the slave's closure of the package to ``dest``; return its requirements."""
-    files, external = runtime_closure(package_dir)
+def bundle_name(package_dir: Path) -> str:
+    """The name the FMU's copy of the package is imported under: ``leafspring_fmu_``
+    and 16 hex digits of the SHA-256 of the copied files (paths and contents). Copies of
+    other code have other names, so an FMU imports its own code whatever the host has
+    imported (the installed package, another FMU's copy); FMUs of the same code share
+    one import."""
+    files, _ = runtime_closure(package_dir)
+    digest = hashlib.sha256()
     for rel in files:
-        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-        (dest / rel).write_bytes((package_dir / rel).read_bytes())
-    return requirements(external)
+        digest.update(rel.as_posix().encode() + b"\0" + (package_dir / rel).read_bytes() + b"\0")
+    return f"{PACKAGE}_{digest.hexdigest()[:16]}"
+
+
+def copy_runtime(package_dir: Path, dest: Path) -> tuple[str, list[str]]:
+    """Copy the slave's closure of the package into ``dest/<bundle_name>``; return that
+    name and the requirements."""
+    name = bundle_name(package_dir)
+    files, external = runtime_closure(package_dir)
+    by_name = [str(rel) for rel in files if imports_by_name(package_dir / rel, PACKAGE)]
+    if by_name:
+        raise LookupError(f"{', '.join(by_name)} import {PACKAGE} by name: the FMU's copy of the "
+                          "package runs under its own name, so its modules must import relatively")
+    for rel in files:
+        (dest / name / rel).parent.mkdir(parents=True, exist_ok=True)
+        (dest / name / rel).write_bytes((package_dir / rel).read_bytes())
+    return name, requirements(external)

@@ -36,6 +36,7 @@ REDUCED_BODY_FILE = "reduced_body.npz"    # in resources/ of a modal FMU: the Cr
 STATE_FORMAT = 2                # version of the pickled FMU state (2: outputs as one vector)
 MAX_READ_PLANS = 64             # value-reference lists of fmi2GetReal remembered per instance
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_warmed_up = []                 # the WarmupReport of this process, once the kernels are ready
 # pythonfmu 0.7.0's loader (findClass in its C++) executes the entry script again at every
 # fmi2Instantiate and then releases a reference to the script's module namespace that it
 # never took (Py_DECREF of the borrowed PyModule_GetDict): the namespace is freed and the
@@ -64,6 +65,19 @@ def _nothing(*args):
     return None
 
 
+def _find_imports_in(resources: Path) -> None:
+    """Let the modules of this package copy that are not imported yet be found in the copy
+    in ``resources`` too (``__path__`` of each of its packages). FMUs of the same code share
+    one import, and the folder it came from may be gone: hosts unpack each run into a
+    temporary folder and delete it afterwards."""
+    top = __package__.split(".")[0]
+    for name, module in list(sys.modules.items()):
+        if (name == top or name.startswith(top + ".")) and hasattr(module, "__path__"):
+            folder = str(resources.joinpath(*name.split(".")))
+            if folder not in module.__path__:
+                module.__path__.append(folder)
+
+
 class LeafSpringSlave(Fmi2Slave):
     """The leaf spring of ``resources/design.toml`` as an FMI 2.0 co-simulation slave.
 
@@ -81,6 +95,7 @@ class LeafSpringSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        _find_imports_in(Path(self.resources))
         design_file = Path(self.resources) / DESIGN_FILE
         digest = hashlib.sha256(design_file.read_bytes())
         digest.update(self.fidelity.encode())
@@ -299,10 +314,33 @@ class LeafSpringSlave(Fmi2Slave):
         self._stale = self._parameters_dirty = False
         return True
 
+    @classmethod
+    def warm_up(cls, resources) -> "WarmupReport":
+        """Compile, or load from the kernel cache, every kernel an FMU of this class with
+        ``resources`` runs (``warmup.warm_kernels`` on its design and fidelity)."""
+        from ..warmup import warm_kernels   # lazy: the build needs no model
+        resources = Path(resources)
+        reduced_body = resources / REDUCED_BODY_FILE if cls.fidelity == "modal" else None
+        return warm_kernels(resources / DESIGN_FILE, cls.fidelity, reduced_body)
+
+    def _warm_up_once(self) -> None:
+        """Before the first spring of this process: the kernels from the cache (or
+        compiled into it), logged with what was loaded and compiled."""
+        if _warmed_up:
+            return
+        try:
+            report = self.warm_up(self.resources)
+        except Exception as exc:     # the spring's own initialization reports the cause
+            self.log(f"kernel warm-up failed: {exc!r}", Fmi2Status.warning)
+            return
+        _warmed_up.append(report)
+        self.log(report.message(), Fmi2Status.warning if report.problems else Fmi2Status.ok)
+
     def _new_spring(self, options):
         """A LeafSpring of this design and fidelity; options = (quasi_static,
         seat_x_prescribed). Modal: the reduced leaves of this FMU's resources."""
         from ..model import LeafSpring   # lazy: the build needs no model
+        self._warm_up_once()
         quasi_static, seat_x_prescribed = options
         extra = {}
         if self.fidelity == "modal":

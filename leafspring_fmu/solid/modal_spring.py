@@ -49,8 +49,8 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
-from numba import njit
 
+from ..kernel_cache import kernel
 from .. import joints
 from ..assembly import BandedAssembler, DofMap
 from ..contact import node_to_segment
@@ -252,7 +252,7 @@ def half_bodies(spring: ReducedSpring) -> HalfBodies:
 
 
 # --------------------------------------------------------------------------- kernel
-@njit(cache=True)
+@kernel
 def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
     """Internal force f (complex, (p,)) and linear-equivalent local coordinates dl of one
     co-rotated half-body at coordinates q (complex, (p,)); returns the chord rotation α.
@@ -347,7 +347,7 @@ def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
     return alpha
 
 
-@njit(cache=True)
+@kernel
 def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor):
     """All half-bodies at once: internal force (n_h, p), tangent (n_h, p, p) by complex step,
     linear-equivalent local coordinates (n_h, p) and chord rotations α (n_h,).

@@ -1,0 +1,237 @@
+"""The persistent cache of the package's numba kernels, keyed by the content of the code.
+
+numba's own cache sits beside the source (``__pycache__``) or under a folder named after
+the source's path, so the same code unpacked into a new folder (every FMU tool unpacks an
+FMU into a new temporary folder) compiles again, and a kernel keeps its machine code
+when only a module it calls was edited. Here every kernel of a package (this one, or the
+copy an FMU carries under its own name) is cached in
+
+    <root>/<package name>/<module folder>/
+
+where ``root`` is ``$LEAFSPRING_FMU_CACHE_DIR`` or the user's cache folder
+(``$XDG_CACHE_HOME`` or ``~/.cache``, ``%LOCALAPPDATA%`` on Windows) + ``leafspring_fmu/
+kernels``, and an entry is valid only for the exact content of the kernel's module and
+of every package module it imports (``source_closure``). At most ``KEEP_PACKAGES``
+package folders are kept (least recently used go first). An unreadable entry (truncated,
+corrupt) is logged and compiled again; an unwritable cache folder makes the kernels
+compile in memory, with one logged warning. ``compile_lock`` lets the first of several
+processes that start at once compile while the others wait and then load its entries.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import os
+import shutil
+import sys
+import time
+from functools import lru_cache
+from pathlib import Path
+
+from numba import njit
+from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
+
+from .source_closure import import_closure
+
+CACHE_DIR_VARIABLE = "LEAFSPRING_FMU_CACHE_DIR"
+KEEP_PACKAGES = 8              # package folders (code versions) kept per cache root
+LOCK_TIMEOUT_S = 900.0         # longest wait for another process's compile
+LOCK_FILE = ".compile.lock"
+USED_MARKER = ".last_used"     # touched when a process starts using a package folder
+
+log = logging.getLogger(__name__)
+problems: list[str] = []       # cache problems of this process, for the FMU to log
+
+
+@lru_cache(maxsize=None)
+def cache_root() -> Path:
+    """The folder that holds the package folders of the kernel cache (read from the
+    environment once per process: the kernels' cache paths are set when they are
+    defined)."""
+    override = os.environ.get(CACHE_DIR_VARIABLE)
+    if override:
+        return Path(override).expanduser()
+    if sys.platform == "win32":
+        base = Path(os.environ.get("LOCALAPPDATA", Path.home() / "AppData" / "Local"))
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "leafspring_fmu" / "kernels"
+
+
+def package_root(source_file: Path) -> Path:
+    """The top-level package folder of a module file (the highest folder up from it that
+    holds an ``__init__.py``)."""
+    root = source_file.parent
+    while (root.parent / "__init__.py").is_file():
+        root = root.parent
+    return root
+
+
+def package_cache_dir(package_dir: Path) -> Path:
+    """Where the kernels of the package in ``package_dir`` are cached."""
+    return cache_root() / package_dir.name
+
+
+@lru_cache(maxsize=None)
+def source_digest(source_file: Path) -> str:
+    """SHA-256 of a module file and of every package file it can import (hex)."""
+    root = package_root(source_file)
+    files, _ = import_closure(root, [source_file.relative_to(root)])
+    digest = hashlib.sha256()
+    for rel in files:
+        digest.update(rel.as_posix().encode() + b"\0" + (root / rel).read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+class _ContentKeyedLocator(_CacheLocator):
+    """numba cache locator: the package's cache folder, stamped with the digest of the
+    kernel's module and of what it imports."""
+
+    def __init__(self, py_func, py_file):
+        self._py_file = Path(py_file).resolve()
+        self._lineno = py_func.__code__.co_firstlineno
+        root = package_root(self._py_file)
+        self._cache_path = str(package_cache_dir(root).joinpath(
+            *self._py_file.parent.relative_to(root).parts))
+
+    def get_cache_path(self):
+        return self._cache_path
+
+    def get_source_stamp(self):
+        return source_digest(self._py_file)
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not os.path.isfile(py_file):
+            return None
+        locator = cls(py_func, py_file)
+        try:
+            locator.ensure_cache_path()
+        except OSError:
+            return None
+        return locator
+
+
+class _KernelCacheImpl(CompileResultCacheImpl):
+    _locator_classes = [_ContentKeyedLocator]
+
+
+class KernelCache(FunctionCache):
+    """numba's function cache in the content-keyed folder; an entry that cannot be read
+    is logged, dropped and compiled again."""
+    _impl_class = _KernelCacheImpl
+
+    def load_overload(self, sig, target_context):
+        try:
+            return super().load_overload(sig, target_context)
+        except Exception as exc:       # a truncated or corrupt entry: compile it again
+            _problem(f"kernel cache entry of {self._name} in {self.cache_path} is unreadable "
+                     f"({exc!r}); it is compiled again")
+            with contextlib.suppress(OSError):
+                self.flush()
+            return None
+
+
+def kernel(function=None, **options):
+    """``numba.njit`` with the content-keyed persistent cache: ``@kernel`` or
+    ``@kernel(**njit options)``."""
+    def decorate(py_func):
+        dispatcher = njit(**options)(py_func)
+        if not hasattr(dispatcher, "enable_caching"):      # NUMBA_DISABLE_JIT
+            return dispatcher
+        try:
+            dispatcher._cache = KernelCache(py_func)
+        except RuntimeError:           # no writable cache folder: compile in memory
+            _problem_once(f"the kernel cache folder {package_cache_dir(package_root(Path(py_func.__code__.co_filename).resolve()))} "
+                          f"is not writable; kernels are compiled in memory (set {CACHE_DIR_VARIABLE} "
+                          "to a writable folder to keep them)")
+        return dispatcher
+    return decorate if function is None else decorate(function)
+
+
+def _problem(message: str) -> None:
+    problems.append(message)
+    log.warning(message)
+
+
+def _problem_once(message: str) -> None:
+    if message not in problems:
+        _problem(message)
+
+
+@contextlib.contextmanager
+def compile_lock(package_dir: Path):
+    """Hold the package's compile lock (waits while another process compiles its
+    kernels; at most ``LOCK_TIMEOUT_S``, then goes on unlocked). Marks the package
+    folder as used and removes the least recently used ones beyond ``KEEP_PACKAGES``.
+    Cache folder problems never raise: without a lock the kernels still compile."""
+    folder = package_cache_dir(Path(package_dir))
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / USED_MARKER).touch()
+        _remove_least_recently_used(folder.parent, keep=folder)
+        handle = open(folder / LOCK_FILE, "a+b")
+    except OSError as exc:
+        _problem_once(f"kernel cache folder {folder}: {exc}; compiling without the lock")
+        yield
+        return
+    with handle:
+        locked = _acquire(handle)
+        if not locked:
+            _problem(f"waited {LOCK_TIMEOUT_S:g} s for another process's compile in {folder}; "
+                     "compiling without the lock")
+        try:
+            yield
+        finally:
+            if locked:
+                _release(handle)
+
+
+def _acquire(handle) -> bool:
+    deadline = time.monotonic() + LOCK_TIMEOUT_S
+    while True:
+        try:
+            _try_lock(handle)
+            return True
+        except OSError:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.1)
+
+
+if sys.platform == "win32":
+    import msvcrt
+
+    def _try_lock(handle):
+        handle.seek(0)
+        msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
+
+    def _release(handle):
+        handle.seek(0)
+        msvcrt.locking(handle.fileno(), msvcrt.LK_UNLCK, 1)
+else:
+    import fcntl
+
+    def _try_lock(handle):
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+    def _release(handle):
+        fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def _remove_least_recently_used(root: Path, keep: Path) -> None:
+    """Delete package folders of ``root`` beyond the ``KEEP_PACKAGES`` most recently
+    used (``keep`` always stays)."""
+    def last_used(folder):
+        try:
+            return (folder / USED_MARKER).stat().st_mtime
+        except OSError:
+            return 0.0
+    folders = sorted((f for f in root.iterdir() if f.is_dir() and f != keep),
+                     key=last_used, reverse=True)
+    for old in folders[KEEP_PACKAGES - 1:]:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,146 @@
+"""The content-keyed kernel cache (leafspring_fmu.kernel_cache): hits in a new folder and
+a new process, misses when the code or anything it imports changes, rebuilds a corrupt
+entry, compiles in memory when the cache folder is unwritable, serialises concurrent
+compiles, stays bounded. Asserted from numba's own counts of cache hits and misses."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from leafspring_fmu import kernel_cache
+
+KERNEL = '''
+from leafspring_fmu.kernel_cache import kernel
+from .helper import FACTOR
+
+
+@kernel
+def scaled(x):
+    return FACTOR * x
+'''
+
+RUN = '''
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from leafspring_fmu import kernel_cache
+from tinypkg.kern import scaled
+value = scaled(1.5)
+print(json.dumps(dict(value=value, hits=sum(scaled.stats.cache_hits.values()),
+                      misses=sum(scaled.stats.cache_misses.values()),
+                      problems=kernel_cache.problems)))
+'''
+
+
+def make_package(parent: Path, factor: float = 2.0) -> Path:
+    """A one-kernel package ``tinypkg`` in ``parent``; the kernel multiplies by
+    ``FACTOR`` of another module of the package."""
+    pkg = parent / "tinypkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "helper.py").write_text(f"FACTOR = {factor!r}\n")
+    (pkg / "kern.py").write_text(KERNEL)
+    return pkg
+
+
+def run_kernel(folder: Path, cache: Path) -> dict:
+    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(cache)}
+    child = subprocess.run([sys.executable, "-c", RUN, str(folder)], env=env,
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == 0, child.stderr
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
+def test_same_code_in_a_new_folder_and_process_loads_from_the_cache(tmp_path):
+    cache = tmp_path / "cache"
+    make_package(tmp_path / "first")
+    first = run_kernel(tmp_path / "first", cache)
+    assert (first["value"], first["hits"], first["misses"]) == (3.0, 0, 1)
+    make_package(tmp_path / "second")                       # the same code, unpacked anew
+    second = run_kernel(tmp_path / "second", cache)
+    assert (second["value"], second["hits"], second["misses"]) == (3.0, 1, 0)
+    assert second["problems"] == []
+    assert list((cache / "tinypkg").glob("kern.scaled-*.nbi"))   # keyed by name, not folder
+
+
+def test_editing_a_module_the_kernel_imports_invalidates_its_entry(tmp_path):
+    """numba's own cache keeps the old machine code when only a callee's module changes;
+    this one does not."""
+    cache = tmp_path / "cache"
+    pkg = make_package(tmp_path / "code")
+    assert run_kernel(tmp_path / "code", cache)["misses"] == 1
+    (pkg / "helper.py").write_text("FACTOR = 4.0\n")
+    edited = run_kernel(tmp_path / "code", cache)
+    assert (edited["value"], edited["hits"], edited["misses"]) == (6.0, 0, 1)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage"])
+def test_a_corrupt_entry_is_logged_and_compiled_again(tmp_path, damage):
+    cache = tmp_path / "cache"
+    make_package(tmp_path / "code")
+    run_kernel(tmp_path / "code", cache)
+    for entry in (cache / "tinypkg").glob("kern.scaled-*"):
+        data = entry.read_bytes()
+        entry.write_bytes(data[:len(data) // 3] if damage == "truncate" else os.urandom(len(data)))
+    rebuilt = run_kernel(tmp_path / "code", cache)
+    assert (rebuilt["value"], rebuilt["hits"], rebuilt["misses"]) == (3.0, 0, 1)
+    assert len(rebuilt["problems"]) == 1 and "unreadable" in rebuilt["problems"][0]
+    again = run_kernel(tmp_path / "code", cache)            # the rebuilt entry is good
+    assert (again["hits"], again["misses"], again["problems"]) == (1, 0, [])
+
+
+def test_an_unwritable_cache_path_compiles_in_memory_with_one_warning(tmp_path):
+    """The cache root is a path under a regular file (unwritable for root too)."""
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    make_package(tmp_path / "code")
+    result = run_kernel(tmp_path / "code", blocker / "cache")
+    assert (result["value"], result["hits"], result["misses"]) == (3.0, 0, 1)
+    assert len(result["problems"]) == 1 and "not writable" in result["problems"][0]
+
+
+LOCKED = '''
+import sys, time
+from pathlib import Path
+from leafspring_fmu.kernel_cache import compile_lock
+with compile_lock(Path(sys.argv[1])):
+    start = time.time()
+    time.sleep(1.0)
+    print(start, time.time())
+'''
+
+
+def test_the_compile_lock_serialises_processes(tmp_path):
+    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(tmp_path / "cache")}
+    children = [subprocess.Popen([sys.executable, "-c", LOCKED, str(tmp_path / "pkg")], env=env,
+                                 stdout=subprocess.PIPE, text=True) for _ in range(3)]
+    spans = sorted(tuple(map(float, c.communicate(timeout=120)[0].split())) for c in children)
+    assert all(c.returncode == 0 for c in children)
+    for (_, end), (start, _) in zip(spans, spans[1:]):
+        assert start >= end                                  # no two inside at once
+
+
+def test_the_cache_keeps_the_most_recently_used_packages(tmp_path, monkeypatch):
+    root = tmp_path / "cache"
+    monkeypatch.setenv(kernel_cache.CACHE_DIR_VARIABLE, str(root))
+    kernel_cache.cache_root.cache_clear()
+    try:
+        now = time.time()
+        for i in range(kernel_cache.KEEP_PACKAGES + 4):
+            folder = root / f"old_{i:02d}"
+            folder.mkdir(parents=True)
+            (folder / kernel_cache.USED_MARKER).touch()
+            os.utime(folder / kernel_cache.USED_MARKER, (now - 1000 + i, now - 1000 + i))
+        with kernel_cache.compile_lock(tmp_path / "current"):
+            pass
+        kept = sorted(f.name for f in root.iterdir())
+    finally:
+        kernel_cache.cache_root.cache_clear()
+    newest = [f"old_{i:02d}" for i in range(4 + 1, kernel_cache.KEEP_PACKAGES + 4)]
+    assert kept == sorted(newest + ["current"])
+    assert len(kept) == kernel_cache.KEEP_PACKAGES

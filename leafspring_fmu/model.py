@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from typing import Optional
 
@@ -114,6 +114,20 @@ class FrictionHistory:
     def of(cls, state) -> "FrictionHistory":
         return cls(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
                    state.slider_f, state.slider_S, state.slider_stick)
+
+
+_STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
+                       "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "dudz",
+                       "outputs")     # the State fields that are an array or a number as they are
+
+
+def _range_problems(name, values, lo, hi, what) -> list:
+    """[the first value of integer array ``values`` outside [lo, hi] (element-wise)] or []."""
+    bad = np.flatnonzero((values < lo) | (values > hi))
+    if not bad.size:
+        return []
+    i = int(bad[0])
+    return [f"array {name!r}[{i}] = {int(values[i])}: allowed range [{int(lo[i])}, {int(hi[i])}] ({what})"]
 
 
 class _Recorder:
@@ -353,6 +367,107 @@ class LeafSpring:
 
     def set_state(self, state: State) -> None:
         self.state = copy.deepcopy(state)
+
+    # ---- the state as named plain arrays (what a serialized FMU state holds) ----
+    _jacobian_key_prefix = ()       # jacobian_key = prefix + (quasi_static, h)
+
+    def state_arrays(self) -> dict:
+        """The state as named plain arrays (copies; float64, int64, int32 or bool): the
+        ``State`` fields by name, ``tangent.*`` the friction history the last step started
+        from and its size ``tangent.h`` (s), ``jacobian.*`` the kept factorised Jacobian
+        (``_jacobian_arrays``) and the (quasi_static, h) it is for, ``field_forces.0``/``.1``
+        the two stress-field arrays; an absent stiffness or Jacobian is a False ``has_*``
+        flag and zeros. Every state of this spring has the same names, dtypes and shapes;
+        ``set_state_arrays`` is the inverse (the steps after a round trip are bit-identical)."""
+        st = self.state
+        before, tangent_h = st.tangent
+        has_jacobian = st.jacobian is not None
+        lu, piv = self._jacobian_arrays(st.jacobian)
+        jacobian_qs, jacobian_h = st.jacobian_key[-2:] if has_jacobian else (False, 0.0)
+        arrays = {name: getattr(st, name) for name in _STATE_ARRAY_FIELDS}
+        arrays.update({"has_stiffness": st.stiffness is not None,
+                       "stiffness": 0.0 if st.stiffness is None else st.stiffness})
+        arrays.update({f"tangent.{f.name}": getattr(before, f.name) for f in fields(FrictionHistory)})
+        arrays.update({"tangent.h": tangent_h, "has_jacobian": has_jacobian, "jacobian.lu": lu,
+                       "jacobian.piv": piv, "jacobian.quasi_static": jacobian_qs,
+                       "jacobian.h": jacobian_h, "field_forces.0": st.field_forces[0],
+                       "field_forces.1": st.field_forces[1]})
+        return {name: np.array(value) for name, value in arrays.items()}
+
+    def set_state_arrays(self, arrays: dict) -> None:
+        """Set the state from named arrays as ``state_arrays`` gives them. Checked first,
+        every problem reported in one ValueError (the state then unchanged): the names,
+        dtypes and shapes of this spring's ``state_arrays()``, every float finite (but
+        ``stiffness``: NaN where K_uu is singular), contact segments and pivots in range."""
+        problems = self._state_array_problems(arrays)
+        if problems:
+            raise ValueError("; ".join(problems))
+        # own writable C-order copies; numbers (0-d) as the Python float or bool State holds
+        a = {name: value.item() if value.ndim == 0 else np.array(value) for name, value in arrays.items()}
+        self.state = State(
+            **{name: a[name] for name in _STATE_ARRAY_FIELDS},
+            stiffness=a["stiffness"] if a["has_stiffness"] else None,
+            tangent=(FrictionHistory(**{f.name: a[f"tangent.{f.name}"] for f in fields(FrictionHistory)}),
+                     a["tangent.h"]),
+            jacobian=self._jacobian_of(a["jacobian.lu"], a["jacobian.piv"]) if a["has_jacobian"] else None,
+            jacobian_key=(self._jacobian_key_prefix + (a["jacobian.quasi_static"], a["jacobian.h"])
+                          if a["has_jacobian"] else ()),
+            field_forces=(a["field_forces.0"], a["field_forces.1"]))
+
+    def _state_array_problems(self, arrays: dict) -> list:
+        """What keeps ``set_state_arrays`` from taking ``arrays`` (empty: nothing)."""
+        reference = self.state_arrays()
+        problems = [f"array {name!r} missing" for name in reference if name not in arrays]
+        problems += [f"array {name!r}: not part of a state of this spring"
+                     for name in arrays if name not in reference]
+        for name, ref in reference.items():
+            value = arrays.get(name)
+            if value is None:
+                continue
+            if not isinstance(value, np.ndarray) or value.dtype != ref.dtype:
+                problems.append(f"array {name!r} is {getattr(value, 'dtype', type(value).__name__)}, "
+                                f"expected {ref.dtype}")
+            elif value.shape != ref.shape:
+                problems.append(f"array {name!r} has {value.size} values, expected {ref.size}"
+                                if value.ndim == ref.ndim == 1 else
+                                f"array {name!r} has shape {value.shape}, expected {ref.shape}")
+            elif value.dtype.kind == "f" and name != "stiffness" and not np.isfinite(value).all():
+                i = int(np.argmin(np.isfinite(value).ravel()))
+                problems.append(f"array {name!r}: value {value.ravel()[i]!r} at flat index {i}, "
+                                "must be finite")
+        if problems:
+            return problems
+        for name in ("contact_elem", "tangent.contact_elem"):
+            problems += _range_problems(name, arrays[name], self._cand_lo, self._cand_hi,
+                                        "the contact's master elements")
+        if arrays["has_jacobian"]:
+            problems += self._pivot_problems(arrays["jacobian.piv"])
+        return problems
+
+    def _jacobian_arrays(self, jacobian) -> tuple:
+        """The kept Jacobian's factors (None: zeros) as (lu (n, 2kl+ku+1), piv (n,) int32):
+        LAPACK's pivoted band LU (``solver.lapack_band``, 1-based pivots), or the LU
+        without pivoting (n, kl+ku+1) in its last columns with piv all 0."""
+        n, kl, ku = self.dofs.n_unknown, self.asm.kl, self.asm.ku
+        lu, piv = np.zeros((n, 2 * kl + ku + 1)), np.zeros(n, dtype=np.int32)
+        if jacobian is not None:
+            factors, pivots = jacobian
+            lu[:, lu.shape[1] - factors.shape[1]:] = factors
+            piv[:] = pivots
+        return lu, piv
+
+    def _jacobian_of(self, lu, piv):
+        """The kept Jacobian of the arrays of ``_jacobian_arrays``."""
+        return (lu, piv) if piv.any() else (np.ascontiguousarray(lu[:, self.asm.kl:]), piv)
+
+    def _pivot_problems(self, piv) -> list:
+        """Problems of the pivots (n,) of ``_jacobian_arrays``: all 0, or LAPACK's (row
+        j + 1 swapped with row piv[j] in [j + 1, min(n, j + 1 + kl)], 1-based)."""
+        if not piv.any():
+            return []
+        first = np.arange(1, len(piv) + 1)
+        return _range_problems("jacobian.piv", piv, first, np.minimum(len(piv), first + self.asm.kl),
+                               "LAPACK's 1-based band pivots, or all 0")
 
     @property
     def t(self) -> float:

@@ -51,6 +51,15 @@ class BandedLU:
         self.lu, self.piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         self.ok = info == 0
 
+    @classmethod
+    def of_factors(cls, lu: np.ndarray, piv: np.ndarray, kl: int, ku: int) -> "BandedLU":
+        """The factorisation of earlier factors: ``lu`` (2kl+ku+1, n) and ``piv`` (n,) as
+        ``lu``/``piv`` of one made by ``BandedLU(band, kl, ku)`` (a restored state)."""
+        factorisation = cls.__new__(cls)
+        factorisation.kl, factorisation.ku, factorisation.lu, factorisation.piv = kl, ku, lu, piv
+        factorisation.ok = True
+        return factorisation
+
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         x, info = lapack.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
         return x

@@ -1,7 +1,7 @@
 """FMI 2.0 co-simulation facade of :class:`LeafSpring` for pythonfmu: variables in, one
 model step, outputs out. No physics here.
 
-Rules of the facade (DESIGN.md §6, issue 3):
+Rules of the facade (issue 3):
 
 - No Python exception reaches pythonfmu (it would turn it into fmi2Fatal and the host
   would crash on its next call): bad input, a bad parameter or non-convergence is logged
@@ -9,15 +9,16 @@ Rules of the facade (DESIGN.md §6, issue 3):
   fmi2Discard with the instance in its last good state.
 - All mutable state is per instance; the design (and, modal fidelity, the reduced leaves)
   is read from this FMU's own resources: the FMU never reduces nor writes a cache.
-- The FMU state (get/set/serialize) is the model's complete ``get_state()`` plus the
-  variable values, pickled.
+- The FMU state (get/set/serialize) is an :class:`~.state_codec.FmuState`: the design
+  digest, the variable values and flags, and the model's ``state_arrays()``, all plain
+  arrays. Serialized it is data only (``state_codec``); a state that is not one of this
+  FMU is refused by setFMUstate, logged as fmi2Error, and the instance keeps its state.
 """
 from __future__ import annotations
 
 import functools
 import hashlib
 import math
-import pickle
 import sys
 import traceback
 from pathlib import Path
@@ -29,13 +30,15 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from .. import __version__
 from ..design import load_design
 from ..errors import ConvergenceError, DesignError
+from .state_codec import FmuState, StateError, UnreadableState, decode, encode
 from .variables import fmu_variables
 
 DESIGN_FILE = "design.toml"     # in the FMU's resources/
 REDUCED_BODY_FILE = "reduced_body.npz"    # in resources/ of a modal FMU: the Craig-Bampton leaves
-STATE_FORMAT = 2                # version of the pickled FMU state (2: outputs as one vector)
 MAX_READ_PLANS = 64             # value-reference lists of fmi2GetReal remembered per instance
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_STATE_DTYPES = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}   # of values in a state
+MODEL = "model."                # prefix of the model's arrays in an FMU state
 # pythonfmu 0.7.0's loader (findClass in its C++) executes the entry script again at every
 # fmi2Instantiate and then releases a reference to the script's module namespace that it
 # never took (Py_DECREF of the borrowed PyModule_GetDict): the namespace is freed and the
@@ -62,6 +65,11 @@ def _never_raise(fallback):
 
 def _nothing(*args):
     return None
+
+
+def _is_number(array, dtype) -> bool:
+    """``array`` is one number (a 0-d array) of ``dtype``."""
+    return isinstance(array, np.ndarray) and array.dtype == dtype and array.shape == ()
 
 
 class LeafSpringSlave(Fmi2Slave):
@@ -357,40 +365,86 @@ class LeafSpringSlave(Fmi2Slave):
 
     @_never_raise(lambda: None)
     def _get_fmu_state(self):
-        return {"format": STATE_FORMAT, "design": self._design_digest,
-                "options": self._options, "values": dict(self._values),
-                "model": None if self._spring is None else self._spring.get_state(),
-                "stale": self._stale, "parameters_dirty": self._parameters_dirty}
+        arrays = {"fmu.stale": np.array(self._stale), "fmu.has_model": np.array(self._spring is not None)}
+        arrays.update((f"value.{name}", np.array(self._values[name], dtype=_STATE_DTYPES[v.type]))
+                      for name, v in self._value_variables.items())
+        if self._spring is not None:
+            arrays["fmu.quasi_static"], arrays["fmu.seat_x_prescribed"] = map(np.array, self._options)
+            arrays.update((MODEL + name, a) for name, a in self._spring.state_arrays().items())
+        return FmuState(self._design_digest, arrays)
 
     @_never_raise(_nothing)
     def _set_fmu_state(self, state):
-        if not (isinstance(state, dict) and state.get("format") == STATE_FORMAT
-                and state.get("design") == self._design_digest):
-            self.log("setFMUstate: not a state of this FMU (other design, fidelity or format); "
-                     "the state is unchanged", Fmi2Status.error)
-            return
-        spring = None
-        if state["model"] is not None:
-            spring = self._spring
-            if spring is None or self._options != state["options"]:
-                spring = self._new_spring(state["options"])
-            spring.set_state(state["model"])
-        self._spring, self._options = spring, state["options"]
-        self._values = dict(state["values"])
-        self._stale = state["stale"]
+        try:
+            self._restore(state)
+        except StateError as exc:
+            self.log(f"setFMUstate refused, the instance keeps its state: {exc}", Fmi2Status.error)
+
+    def _restore(self, state) -> None:
+        """Take ``state`` or raise StateError, changing nothing."""
+        if isinstance(state, UnreadableState):
+            raise StateError(state.reason)
+        if not isinstance(state, FmuState):
+            raise StateError(f"not a state of this FMU ({type(state).__name__})")
+        if state.design_digest != self._design_digest:
+            raise StateError(f"not a state of this FMU: state of design digest {state.design_digest[:16]}, "
+                             f"this FMU is {self._design_digest[:16]} (another design, fidelity or "
+                             f"reduced body; written by leafspring_fmu {state.package_version})")
+        arrays = state.arrays
+        problems = self._state_layout_problems(arrays)
+        if problems:
+            raise StateError(problems)
+        spring, options = None, None
+        if arrays["fmu.has_model"]:
+            options = (bool(arrays["fmu.quasi_static"]), bool(arrays["fmu.seat_x_prescribed"]))
+            spring = (self._spring if self._spring is not None and self._options == options
+                      else self._new_spring(options))
+            try:
+                spring.set_state_arrays({name[len(MODEL):]: a for name, a in arrays.items()
+                                         if name.startswith(MODEL)})
+            except ValueError as exc:
+                raise StateError(f"model state: {exc}") from None
+        self._spring, self._options = spring, options
+        self._values = {name: arrays[f"value.{name}"].item() for name in self._value_variables}
+        self._stale = bool(arrays["fmu.stale"])
         # the next step applies the state's parameters, whatever the spring had before
         self._parameters_dirty = spring is not None
+
+    def _state_layout_problems(self, arrays) -> list[str]:
+        """Problems of the FMU's own arrays of a state: flags and values, each one number
+        of its dtype (any value, as a master may set it: doStep checks them); model
+        arrays (``MODEL``…) only with ``fmu.has_model``, checked by the model."""
+        has_model = _is_number(arrays.get("fmu.has_model"), np.bool_) and bool(arrays["fmu.has_model"])
+        expected = {"fmu.stale": np.bool_, "fmu.has_model": np.bool_}
+        if has_model:
+            expected.update({"fmu.quasi_static": np.bool_, "fmu.seat_x_prescribed": np.bool_})
+        expected.update((f"value.{name}", _STATE_DTYPES[v.type]) for name, v in self._value_variables.items())
+        problems = [f"array {name!r} missing" for name in expected if name not in arrays]
+        problems += [f"array {name!r}: not part of a state of this FMU" for name in arrays
+                     if name not in expected and not (has_model and name.startswith(MODEL))]
+        problems += [f"array {name!r} is {getattr(arrays[name], 'dtype', type(arrays[name]).__name__)} "
+                     f"of shape {getattr(arrays[name], 'shape', '?')}, expected one {np.dtype(dtype)}"
+                     for name, dtype in expected.items()
+                     if name in arrays and not _is_number(arrays[name], dtype)]
+        return problems
+
+    @functools.cached_property
+    def _value_variables(self) -> dict:
+        """Name → Variable of every input and parameter (what ``_values`` holds)."""
+        return {v.name: v for v in self._variables if v.causality != "output"}
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
         try:
-            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+            return encode(state)
         except Exception:
-            return b""     # deserializes to a non-state, which setFMUstate reports
+            return b""     # deserializes to an unreadable state, which setFMUstate reports
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes):
         try:
-            return pickle.loads(data)
-        except Exception:
-            return None
+            return decode(data)
+        except StateError as exc:
+            return UnreadableState(str(exc))
+        except Exception as exc:
+            return UnreadableState(f"unreadable ({exc!r})")

@@ -58,7 +58,8 @@ from ..design import load_design
 from ..errors import DesignError
 from ..geometry import build_mesh
 from ..model import (CONTRACTION, FORCE_FLOOR, MAX_NEWTON, RTOL_DYNAMIC, RTOL_STATIC,
-                     SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, LeafSpring, _NotConverged)
+                     SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, LeafSpring, _NotConverged,
+                     _range_problems)
 from ..solver import BandedLU, GeneralizedAlpha, newmark_predict
 from ..step_kernel import MY, N_SCALAR, STRESS
 from ..stress import StressField
@@ -775,6 +776,27 @@ class ModalLeafSpring(LeafSpring):
         for k in range(1, len(h)):
             self.step(h[k], z[k], x[k], quasi_static=quasi_static)
             record.sample(k)
+
+    # ---- the kept Jacobian (a BandedLU, key ("modal", quasi_static, h)) in state_arrays ----
+    _jacobian_key_prefix = ("modal",)
+
+    def _jacobian_arrays(self, jacobian) -> tuple:
+        """The kept BandedLU (None: zeros) as (lu (n, 2kl+ku+1): its LAPACK band,
+        transposed, piv (n,) int32: its 0-based pivots)."""
+        n, kl, ku = self.dofs.n_unknown, self.asm.kl, self.asm.ku
+        if jacobian is None:
+            return np.zeros((n, 2 * kl + ku + 1)), np.zeros(n, dtype=np.int32)
+        return jacobian.lu.T, jacobian.piv.astype(np.int32)
+
+    def _jacobian_of(self, lu, piv):
+        return BandedLU.of_factors(lu.T, piv, self.asm.kl, self.asm.ku)
+
+    def _pivot_problems(self, piv) -> list:
+        """Problems of the 0-based pivots (n,) of a BandedLU: row j swapped with row
+        piv[j] in [j, min(n - 1, j + kl)]."""
+        first = np.arange(len(piv))
+        return _range_problems("jacobian.piv", piv, first, np.minimum(len(piv) - 1, first + self.asm.kl),
+                               "scipy's 0-based band pivots")
 
     def _try_step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
         """One step in Python on this structure's Newton; the new State (its stiffness

@@ -416,24 +416,24 @@ class LeafSpring:
 
     def _state_array_problems(self, arrays: dict) -> list:
         """What keeps ``set_state_arrays`` from taking ``arrays`` (empty: nothing)."""
-        reference = self.state_arrays()
-        problems = [f"array {name!r} missing" for name in reference if name not in arrays]
+        layout = self._state_layout
+        problems = [f"array {name!r} missing" for name in layout if name not in arrays]
         problems += [f"array {name!r}: not part of a state of this spring"
-                     for name in arrays if name not in reference]
-        for name, ref in reference.items():
+                     for name in arrays if name not in layout]
+        for name, (dtype, shape) in layout.items():
             value = arrays.get(name)
             if value is None:
                 continue
-            if not isinstance(value, np.ndarray) or value.dtype != ref.dtype:
+            if not isinstance(value, np.ndarray) or value.dtype != dtype:
                 problems.append(f"array {name!r} is {getattr(value, 'dtype', type(value).__name__)}, "
-                                f"expected {ref.dtype}")
-            elif value.shape != ref.shape:
-                problems.append(f"array {name!r} has {value.size} values, expected {ref.size}"
-                                if value.ndim == ref.ndim == 1 else
-                                f"array {name!r} has shape {value.shape}, expected {ref.shape}")
+                                f"expected {dtype}")
+            elif value.shape != shape:
+                problems.append(f"array {name!r} has {value.size} values, expected {shape[0]}"
+                                if value.ndim == len(shape) == 1 else
+                                f"array {name!r} has shape {value.shape}, expected {shape}")
             elif value.dtype.kind == "f" and name != "stiffness" and not np.isfinite(value).all():
                 i = int(np.argmin(np.isfinite(value).ravel()))
-                problems.append(f"array {name!r}: value {value.ravel()[i]!r} at flat index {i}, "
+                problems.append(f"array {name!r}: value {value.ravel()[i].item()!r} at flat index {i}, "
                                 "must be finite")
         if problems:
             return problems
@@ -443,6 +443,11 @@ class LeafSpring:
         if arrays["has_jacobian"]:
             problems += self._pivot_problems(arrays["jacobian.piv"])
         return problems
+
+    @cached_property
+    def _state_layout(self) -> dict:
+        """Name → (dtype, shape) of ``state_arrays()``: the same for every state."""
+        return {name: (a.dtype, a.shape) for name, a in self.state_arrays().items()}
 
     def _jacobian_arrays(self, jacobian) -> tuple:
         """The kept Jacobian's factors (None: zeros) as (lu (n, 2kl+ku+1), piv (n,) int32):

@@ -23,6 +23,7 @@ the model to check (``slave.py``, ``LeafSpring.set_state_arrays``).
 """
 from __future__ import annotations
 
+import math
 import struct
 import zlib
 from dataclasses import dataclass
@@ -120,7 +121,7 @@ def decode(data: bytes) -> FmuState:
     if count > MAX_ARRAYS or _HEADER.size + count * _ENTRY.size > end:
         raise StateError(f"array table of {count} entries does not fit: {end - _HEADER.size} bytes "
                          f"after the header, {_ENTRY.size} per entry, at most {MAX_ARRAYS} entries")
-    entries, problems = [], []
+    entries, names, problems = [], set(), []
     offset = _HEADER.size + count * _ENTRY.size
     for k in range(count):
         raw_name, code, ndim, *shape = _ENTRY.unpack_from(data, _HEADER.size + k * _ENTRY.size)
@@ -128,22 +129,23 @@ def decode(data: bytes) -> FmuState:
         dtype = DTYPE_CODES.get(code)
         if not _valid_name(raw_name.rstrip(b"\0")):
             problems.append(f"array {k}: name {name!r} is not 1 to 64 letters, digits and _.[]")
-        elif any(name == other for other, *_ in entries):
+        elif name in names:
             problems.append(f"array {name!r} twice")
         if dtype is None:
             problems.append(f"array {name!r}: dtype code {code}, allowed {sorted(DTYPE_CODES)}")
-        if ndim > 2 or any(shape[ndim:]) or any(n > MAX_DIMENSION for n in shape):
+        if ndim > 2 or any(shape[ndim:]) or max(shape) > MAX_DIMENSION:
             problems.append(f"array {name!r}: ndim {ndim}, shape {tuple(shape)}: allowed ndim 0 to 2, "
                             f"unused dimensions 0, at most {MAX_DIMENSION} values per axis")
         if problems:
             raise StateError(problems)
         shape = tuple(shape[:ndim])
-        count_values = int(np.prod(shape, dtype=object)) if shape else 1
+        count_values = math.prod(shape)
         nbytes = count_values * dtype.itemsize
         if offset + nbytes > end:
             raise StateError(f"array {name!r} of shape {shape} ({nbytes} bytes) runs past the end of "
                              f"the values ({end - offset} bytes left)")
         entries.append((name, dtype, shape, offset, count_values))
+        names.add(name)
         offset += nbytes
     if offset != end:
         raise StateError(f"{end - offset} bytes after the last array's values")

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from leafspring_fmu import __version__, build_fmu
+from leafspring_fmu import LeafSpring, __version__, build_fmu
 from leafspring_fmu.fmu import state_codec
 from leafspring_fmu.fmu.slave import LeafSpringSlave
 from leafspring_fmu.fmu.state_codec import FmuState, StateError, UnreadableState, decode, encode
@@ -221,6 +221,7 @@ def test_state_restores_bit_identically_in_another_process(fmu, tmp_path):
         print("messages", inst.messages, flush=True)
         os._exit(0)
     """)
+    assert Path(fmu[2], "resources", "leafspring_fmu", "fmu", "state_codec.py").is_file()   # bundled
     run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                          text=True, timeout=600)
     assert run.returncode == 0, run.stderr
@@ -246,6 +247,40 @@ def test_in_memory_state_of_an_uninitialized_instance_round_trips(fmu, good):
     assert b.get() == c.get() and b.get(["Fz"])[0] > 1e4
     b.free()
     c.free()
+
+
+def test_model_state_arrays_round_trip_with_either_factor_storage():
+    """Beam Jacobian factors without pivoting ((n, kl+ku+1), piv 0: what the steps keep
+    here) and LAPACK's pivoted ones ((n, 2kl+ku+1), 1-based pivots: here of the static
+    tangent, the Jacobian of quasi-static steps) both step on bit-identically after
+    ``state_arrays`` → ``set_state_arrays``, as after ``get_state`` → ``set_state``."""
+    from leafspring_fmu.solver import pivoted_factor
+    spring = LeafSpring("taper-4leaf")
+    spring.quasi_static([0.0, 0.03])
+    for k in range(1, 4):
+        spring.step(H, Z[k], quasi_static=True)
+    lu, piv = spring.state.jacobian
+    assert spring.state.jacobian_key == (True, 0.0)
+    n, kl, ku = spring.dofs.n_unknown, spring.asm.kl, spring.asm.ku
+    assert lu.shape == (n, kl + ku + 1) and not piv.any()
+    band = spring._evaluate(spring.state.u, spring.state.v, spring.state, H)["band"].T
+    lapack_lu, lapack_piv, ok = pivoted_factor(np.ascontiguousarray(band), 1.0, np.zeros(n), kl, ku)
+    assert ok and lapack_lu.shape == (n, 2 * kl + ku + 1) and lapack_piv.min() >= 1
+    steps = {}
+    for storage, jacobian in (("profile", (lu, piv)), ("lapack", (lapack_lu, lapack_piv))):
+        spring.state.jacobian = jacobian
+        saved, arrays = spring.get_state(), spring.state_arrays()
+        runs = []
+        for restore in (lambda: spring.set_state(saved), lambda: spring.set_state_arrays(arrays)):
+            restore()
+            assert [a.shape for a in spring.state.jacobian] == [a.shape for a in jacobian]
+            runs.append([spring.step(H, z, quasi_static=True)["Fz"] for z in Z[4:9]])
+        assert runs[0] == runs[1]                         # bit-identical after the round trip
+        steps[storage] = runs[0]
+    # the kept factors were used: another Newton path, which with sticking contacts may end
+    # on another equilibrium of the same friction history (within the hysteresis band)
+    assert steps["lapack"] != steps["profile"]
+    np.testing.assert_allclose(steps["lapack"], steps["profile"], rtol=0.15)
 
 
 # ---------------------------------------------------------------- fuzz

@@ -106,7 +106,7 @@ def decode(data: bytes) -> FmuState:
             raise StateError(f"truncated: {size} bytes, a state has at least {_HEADER.size + _CRC.size}")
         raise StateError(f"not a leafspring FMU state (bad magic {prefix.hex(' ') or 'none'}, "
                          f"expected {MAGIC.hex(' ')}){kind}")
-    magic, version, total, raw_version, digest, count = _HEADER.unpack_from(data, 0)
+    _, version, total, raw_version, digest, count = _HEADER.unpack_from(data, 0)
     package_version = _ascii(raw_version)
     if version != FORMAT_VERSION:
         raise StateError(f"state format version {version} (leafspring_fmu {package_version}), "

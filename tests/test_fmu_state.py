@@ -27,7 +27,7 @@ from leafspring_fmu.fmu import state_codec
 from leafspring_fmu.fmu.slave import LeafSpringSlave
 from leafspring_fmu.fmu.state_codec import FmuState, StateError, UnreadableState, decode, encode
 
-from test_fmu import H, Instance, fmu, sine_path  # noqa: F401  (fmu: the module's FMU fixture)
+from test_fmu import BUNDLE, H, Instance, fmu, sine_path  # noqa: F401  (fmu: the module's FMU fixture)
 
 FMI2_ERROR = 3
 PROJECT = Path(__file__).parents[1]
@@ -203,11 +203,9 @@ def test_state_restores_bit_identically_in_another_process(fmu, tmp_path):
         assert a.step({"z": Z[k]}) == 0
         expected.append(a.get(["Fz", "stress.max", "rear_eye.Fx", "energy.dissipated"]))
     a.free()
-    # the package is imported before the FMU so that its numba cache (this checkout's) is
-    # reused, not compiled again in the unpacked FMU (two minutes); os._exit: docs/fmu.md
+    # the FMU's kernels come from the kernel cache its build filled; os._exit: docs/fmu.md
     script = textwrap.dedent(f"""
         import json, os, sys
-        import leafspring_fmu
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from test_fmu import Instance
         from fmpy import read_model_description
@@ -218,15 +216,15 @@ def test_state_restores_bit_identically_in_another_process(fmu, tmp_path):
         for z in {Z[6:13].tolist()!r}:
             assert inst.step({{"z": z}}, {H!r}) == 0, inst.messages
             print(json.dumps(inst.get(["Fz", "stress.max", "rear_eye.Fx", "energy.dissipated"])))
-        print("messages", inst.messages, flush=True)
+        print("problems", [m for m in inst.messages if m[0] != 0], flush=True)   # 0: fmi2OK
         os._exit(0)
     """)
-    assert Path(fmu[2], "resources", "leafspring_fmu", "fmu", "state_codec.py").is_file()   # bundled
+    assert Path(fmu[2], "resources", BUNDLE, "fmu", "state_codec.py").is_file()   # bundled
     run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
                          text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     lines = run.stdout.strip().splitlines()
-    assert lines[-1] == "messages []"
+    assert lines[-1] == "problems []"
     assert [json.loads(line) for line in lines[:-1]] == expected     # JSON floats are exact
     assert expected[-1][0] > 1e4                                # loaded: kN of seat force
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,12 +30,15 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2True, fmi2ValueReference
 
 from bench_model import reference_ms
+import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
+from leafspring_fmu.fmu.bundle import bundle_name
 
 H = 1e-3
 OUTPUT_KEYS = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
                "shackle_travel", "stress_max", "stress_max_leaf", "stress_max_position",
                "stress_leaf", "gauge", "energy_dissipated", "stiffness")
+BUNDLE = bundle_name(Path(leafspring_fmu.__file__).parent)   # the FMU's copy of the package
 Z0, AMPLITUDE, FREQUENCY = 0.03, 3e-3, 5.0     # m, m, Hz: around a static preload
 
 
@@ -58,7 +62,9 @@ def time_api(design, z):
     return (time.perf_counter() - start) / (len(z) - 1)
 
 
-def time_fmu(path, z):
+def time_fmu(path, z, replace_advance=None):
+    """Seconds per step of the FMU loop; ``replace_advance(real) -> function`` replaces
+    ``LeafSpring.advance`` in the FMU's own copy of the package for the loop."""
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
@@ -70,6 +76,10 @@ def time_fmu(path, z):
         fmu.enterInitializationMode()
         fmu.setReal([vr["z"]], [z[0]])
         fmu.exitInitializationMode()
+        spring_class = sys.modules[f"{BUNDLE}.model"].LeafSpring     # imported by the FMU
+        real_advance = spring_class.advance
+        if replace_advance is not None:
+            spring_class.advance = replace_advance(real_advance)
         vr_in = (fmi2ValueReference * 2)(vr["z"], vr["vz"])
         value_in = (fmi2Real * 2)(0.0, 0.0)
         vr_out = (fmi2ValueReference * len(outputs))(*outputs)
@@ -81,6 +91,7 @@ def time_fmu(path, z):
             fmu.fmi2DoStep(fmu.component, (k - 1) * H, H, fmi2True)
             fmu.fmi2GetReal(fmu.component, vr_out, len(outputs), value_out)
         elapsed = (time.perf_counter() - start) / (len(z) - 1)
+        spring_class.advance = real_advance
         fmu.terminate()
         fmu.freeInstance()
     return elapsed
@@ -88,32 +99,26 @@ def time_fmu(path, z):
 
 def time_fmu_model(path, z):
     """The FMU loop, returning also the time spent inside LeafSpring.advance."""
-    real_step, inside = LeafSpring.advance, []
+    inside = []
 
-    def timed(self, *args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return real_step(self, *args, **kwargs)
-        finally:
-            inside.append(time.perf_counter() - start)
+    def timing(real_step):
+        def timed(self, *args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return real_step(self, *args, **kwargs)
+            finally:
+                inside.append(time.perf_counter() - start)
+        return timed
 
-    LeafSpring.advance = timed
-    try:
-        total = time_fmu(path, z)
-    finally:
-        LeafSpring.advance = real_step
+    total = time_fmu(path, z, timing)
     return total, sum(inside[-(len(z) - 1):]) / (len(z) - 1)
 
 
 def time_layer(path, z):
     """The FMU loop with LeafSpring.advance stubbed (the FMU runs in this interpreter):
     the outputs stay those of the installed state."""
-    real_step = LeafSpring.advance
-    LeafSpring.advance = lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: None
-    try:
-        return time_fmu(path, z)
-    finally:
-        LeafSpring.advance = real_step
+    return time_fmu(path, z, lambda real_step: (
+        lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: None))
 
 
 def main(argv=None):

@@ -20,6 +20,11 @@ from .joints import slider as joints_slider
 
 from .geometry import Mesh
 
+# ``assemble_system``'s with_tangent from compiled code: numpy booleans, which numba types
+# as bool; a True/False constant is typed as its literal value and compiles the kernel,
+# and everything it calls, once more for each value
+TANGENT, RESIDUAL_ONLY = np.True_, np.False_
+
 
 @dataclass(frozen=True)
 class DofMap:
@@ -180,7 +185,7 @@ def _gather(u, dofs):
 
 @njit(cache=True)
 def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cparams, cmu,
-                    model, slider, sstate, smu, n, kl, ku, nk, with_tangent=True):
+                    model, slider, sstate, smu, n, kl, ku, nk, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
 
     beam, link: (dofs (m, 6), X0a, X0b, EA, kb, scatter targets) of the leaf elements and
@@ -212,7 +217,9 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
     ldofs, lX0a, lX0b, lEA, lkb, ltargets = link
     if ldofs.shape[0] > 0:
         Ul = _gather(u, ldofs)
-        f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb)
+        still = np.zeros_like(Ul)           # the link is undamped (the leaves' signature)
+        f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb, still[:, :3],
+                                      still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(ldofs, f_l, K_l, ltargets, R, buf, with_tangent)
     X0c, offc, dofs_c, arc0, len0, side, ctargets = contact
     f_old, S_old, stick_old = cstate

@@ -448,7 +448,8 @@ class LeafSpring:
 
     def _evaluate(self, u, v, state, dt, damping_factor=0.0):
         """Internal forces and tangents at u, v with the friction history of ``state``."""
-        return self._ev_dict(assemble_system(u, v, dt, damping_factor, *self._system_args(state)))
+        return self._ev_dict(assemble_system(u, v, dt, damping_factor, *self._system_args(state),
+                                             True))
 
     def _commit(self, state, ev):
         """Friction history and dissipated energy of the converged evaluation ``ev`` into
@@ -595,6 +596,21 @@ class LeafSpring:
     def quasi_static(self, path, increment: float = 0.5e-3) -> Result:
         """Static equilibria along the deflection path (m), visited in order, in steps
         of at most ``increment`` (m). The first sample is the current state."""
+        h, z = self._quasi_static_samples(path, increment)
+        return self._run(np.array(h), np.array(z), None, quasi_static=True)
+
+    def preload(self, z: float, increment: float = 0.5e-3) -> None:
+        """Load the spring quasi-statically to the deflection z (m) by the steps of
+        ``quasi_static([z], increment)``, to the same state, without recording them: one
+        compiled step (``advance``) at a time, so a fresh process compiles only the step
+        (the FMU's initialization), not the rig loop as well."""
+        h, path = self._quasi_static_samples([z], increment)
+        for k in range(1, len(h)):
+            self.advance(h[k], path[k], quasi_static=True)
+
+    def _quasi_static_samples(self, path, increment) -> tuple:
+        """The step sizes (s) and seat deflections (m) (lists, the current state first) of
+        ``quasi_static(path, increment)``."""
         path = [float(p) for p in np.atleast_1d(path)]
         if not (increment > 0 and np.isfinite(increment)):
             raise ValueError(f"increment = {increment!r} m: must be > 0")
@@ -606,7 +622,7 @@ class LeafSpring:
         for z0, target, n in legs:
             h += [max(abs(target - z0) / max(n, 1) / self.rig_rate, 1e-9)] * n
             z += [z0 + (target - z0) * k / n for k in range(1, n + 1)]
-        return self._run(np.array(h), np.array(z), None, quasi_static=True)
+        return h, z
 
     def dynamic(self, t, z, x=None) -> Result:
         """Prescribed seat motion z(t) [and fore-aft x(t) with seat_x_prescribed] (arrays

@@ -16,7 +16,7 @@ from numba import njit, types, uint64
 from numba.extending import get_cython_function_address
 from scipy.linalg import lapack
 
-from .assembly import assemble_system
+from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,15 @@ class BandedLU:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         x, info = lapack.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
         return x
+
+
+@njit(inline="always")
+def copy_into(target, source):
+    """target[:] = source for 1-D arrays of the same length, as a loop: numba's slice
+    assignment compiles a formatted shape-mismatch message into every kernel that uses
+    it (seconds of compile time each)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
 
 
 @njit(cache=True)
@@ -104,7 +113,8 @@ def lapack_band(band, kl):
     """The band (n, kl + ku + 1) with the kl rows on top that LAPACK's pivoted LU fills."""
     n, ldab = band.shape
     ab = np.zeros((n, ldab + kl))
-    ab[:, kl:] = band
+    for i in range(n):
+        copy_into(ab[i, kl:], band[i])
     return ab
 
 
@@ -322,7 +332,7 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
     for it in range(max_iter):
         if it > 0:
             ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate, cparams,
-                                 cmu, model, slider, sstate, smu, n, kl, ku, nk, False)
+                                 cmu, model, slider, sstate, smu, n, kl, ku, nk, RESIDUAL_ONLY)
         R = ev[0]
         if quasi_static:
             res = R[:n].copy()
@@ -341,17 +351,17 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
             return CONVERGED, it, ev, lu, piv, have_lu, norm, scale
         if have_last and norm > contraction * norm_prev:
             if not fresh:
-                u[:] = last_u
-                v[:] = last_v
-                a[:] = last_a
+                copy_into(u, last_u)
+                copy_into(v, last_v)
+                copy_into(a, last_a)
                 ev, res, norm = last_ev, last_res, norm_prev
                 mask = _mask(ev)
                 have_lu = False
             elif norm > norm_prev and step_length > min_step:
                 step_length *= 0.5
-                u[:] = last_u
-                v[:] = last_v
-                a[:] = last_a
+                copy_into(u, last_u)
+                copy_into(v, last_v)
+                copy_into(a, last_a)
                 _newton_correct(u, v, a, step_length * du, u0, v0, a0, h, beta, gamma, n,
                                 quasi_static)
                 continue
@@ -361,14 +371,14 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
                 return NON_FINITE, it, ev, lu, piv, have_lu, norm, scale
             if ev[1].shape[0] == 0:
                 ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
-                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, True)
+                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, TANGENT)
             weight = 1.0 if quasi_static else 1.0 - alpha_f
             diag = np.zeros(n) if quasi_static else mass_coef * mass
             lu, piv, ok = factor(ev[1], weight, diag, kl, ku, reach)     # the band is spent
             if not ok:
                 band = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
                                        cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
-                                       True)[1]
+                                       TANGENT)[1]
                 lu, piv, ok = pivoted_factor(band, weight, diag, kl, ku)
             if not ok:
                 return SINGULAR, it, ev, lu, piv, False, norm, scale
@@ -377,9 +387,9 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         else:
             fresh = False
         norm_prev = norm
-        last_u[:] = u
-        last_v[:] = v
-        last_a[:] = a
+        copy_into(last_u, u)
+        copy_into(last_v, v)
+        copy_into(last_a, a)
         last_ev, last_res = ev, res
         have_last = True
         du = solve(lu, kl, ku, reach, piv, -res)

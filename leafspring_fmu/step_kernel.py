@@ -20,11 +20,11 @@ from numba import config as numba_config
 from numba import njit, types
 from numba.experimental import structref
 
-from .assembly import assemble_system
+from .assembly import TANGENT, assemble_system
 from .friction import commit as friction_commit
 from .joints import SLIDER_PENALTY
-from .solver import (CONVERGED, factor, newmark_predict, newton_solve, pivoted_factor,
-                     profile_bilinear, solve)
+from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
+                     pivoted_factor, profile_bilinear, solve)
 from .stress import summarise
 
 OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -39,6 +39,7 @@ SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z
 # the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
  C_ENERGY) = range(11)
+WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see assembly.TANGENT)
 
 
 class CarriedLayout:
@@ -94,9 +95,10 @@ def step_constants(system, spec):
     return _compiled_step_constants(system, spec)
 
 
-@njit(cache=True)
+@njit(inline="always")
 def carried_part(carried, offsets, part):
-    """Part ``part`` (one of C_U … C_ENERGY) of a carried vector (a view, 1-D)."""
+    """Part ``part`` (one of C_U … C_ENERGY) of a carried vector (a view, 1-D); inlined
+    (as a kernel of its own it would be compiled once per value of ``part``)."""
     return carried[offsets[part]:offsets[part + 1]]
 
 
@@ -205,7 +207,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     u = carried_part(carried, layout, C_U)
     v = carried_part(carried, layout, C_V)
     a = carried_part(carried, layout, C_A)
-    u[:n] = u0[:n]
+    copy_into(u[:n], u0[:n])
     u[iz] = z_end
     if idx[X_PRESCRIBED]:
         u[ix] = x_end
@@ -229,19 +231,20 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
-    carried_part(carried, layout, C_F0)[:] = ev[0]
+    copy_into(carried_part(carried, layout, C_F0), ev[0])
     dudz = carried_part(carried, layout, C_DUDZ)
     if abs(dz) > secant_min_dz:
-        dudz[:] = (u[:n] - u0[:n]) / dz             # secant predictor of the next step
+        for i in range(n):
+            dudz[i] = (u[i] - u0[i]) / dz          # secant predictor of the next step
     else:
-        dudz[:] = dudz0
+        copy_into(dudz, dudz0)
     f, S, stick, elem, slider_new, work = commit_history(
         ev[9], ev[11], ev[12], ev[10], ev[13], ev[14], ev[15], ev[16], ev[17], history, model,
         cparams[5], cand_lo, cand_hi)
-    carried_part(carried, layout, C_CONTACT_F)[:] = f
-    carried_part(carried, layout, C_CONTACT_S)[:] = S
-    carried_part(carried, layout, C_LOCAL)[:] = ev[5].ravel()
-    carried_part(carried, layout, C_LENGTH)[:] = ev[6]
+    copy_into(carried_part(carried, layout, C_CONTACT_F), f)
+    copy_into(carried_part(carried, layout, C_CONTACT_S), S)
+    copy_into(carried_part(carried, layout, C_LOCAL), ev[5].ravel())
+    copy_into(carried_part(carried, layout, C_LENGTH), ev[6])
     energy = energy0 + work
     carried_part(carried, layout, C_ENERGY)[0] = energy
     beam_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
@@ -261,12 +264,12 @@ def static_stiffness(u, h, system, history, seat_z):
     f_c, S_c, stick_c, _, slider_c = history
     ev = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
                          (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl,
-                         ku, nk, True)
+                         ku, nk, TANGENT)
     lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
     if not ok:                                      # needs pivoting: K_uu again
         band = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
                                (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu,
-                               n, kl, ku, nk, True)[1]
+                               n, kl, ku, nk, TANGENT)[1]
         lu, piv, ok = pivoted_factor(band, 1.0, np.zeros(n), kl, ku)
     if not ok:
         return np.nan
@@ -301,7 +304,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout
                     carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
                     carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
                     z[k], x[k], h[k], quasi_static, control, lu, piv, keep, constants, history,
-                    layout, True)
+                    layout, WITH_STIFFNESS)
         if r[0] != CONVERGED:
             return (k, True, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
         flat, lu, piv, have_lu = r[4], r[5], r[6], r[7]
@@ -309,11 +312,13 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout
         history = (carried_part(flat, layout, C_CONTACT_F), carried_part(flat, layout, C_CONTACT_S),
                    r[8], r[9], r[10])
         t += h[k]
-        outputs[k] = carried_part(flat, layout, C_OUTPUTS)
+        copy_into(outputs[k], carried_part(flat, layout, C_OUTPUTS))
         stiffness[k] = r[11]
         u = carried_part(flat, layout, C_U)
         t_rec[k], z_rec[k], x_rec[k] = t, u[idx[SEAT_Z]], u[idx[SEAT_X]]
-        friction[k], slip[k], stick[k] = history[0], history[1], history[2]
+        copy_into(friction[k], history[0])
+        copy_into(slip[k], history[1])
+        copy_into(stick[k], history[2])
         if np.any(history[3] != before[3]):
             return (k + 1, False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
     return (h.shape[0], False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)

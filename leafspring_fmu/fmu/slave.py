@@ -285,7 +285,7 @@ class LeafSpringSlave(Fmi2Slave):
                 spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])))
                 spring.set_parameters(**self._model_parameters())
                 if v["z"] != 0.0:
-                    spring.quasi_static([0.0, v["z"]])
+                    spring.preload(v["z"])
             except DesignError as exc:
                 problems += exc.problems
             except (ConvergenceError, ValueError, OSError) as exc:

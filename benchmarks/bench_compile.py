@@ -13,8 +13,11 @@ Per kernel, from numba's ``numba:compile`` events: ``inclusive_s`` is the time o
 compilations including the kernels it calls that were compiled during them,
 ``exclusive_s`` without those (what compiling, optimising and linking the kernel's own
 module cost: numba links the callees' code into each caller and optimises it again),
-``llvm_s`` the part of ``inclusive_s`` spent in LLVM. On a shared machine the process's CPU
-time to the first step (``to_first_step_cpu_s``) is the fairer number. Kernels of numba itself
+``llvm_s`` the part of ``inclusive_s`` spent in LLVM, ``module_kb`` the size of its
+optimised LLVM module (its own code and the callees linked into it: what LLVM optimised and
+compiled to machine code). On a shared machine the process's CPU time to the first step
+(``to_first_step_cpu_s``) is the fairer number, with ``python_reference_s`` (a fixed
+Python workload's CPU time, after the run) for how fast the machine was. Kernels of numba itself
 (overloads of numpy functions) are reported under their own names.
 """
 from __future__ import annotations
@@ -29,6 +32,18 @@ import time
 
 PRELOAD = 0.05003   # m: the FMU's input z
 STEP = 1e-3         # s
+
+
+def python_reference_s() -> float:
+    """Fastest of 3 runs of a fixed pure-Python workload (s): how fast the machine was."""
+    best = float("inf")
+    for _ in range(3):
+        start = time.process_time()
+        total = 0
+        for i in range(300_000):
+            total += i % 7
+        best = min(best, time.process_time() - start)
+    return best
 
 
 def _child(design: str, spawned: float) -> dict:
@@ -59,6 +74,7 @@ def _child(design: str, spawned: float) -> dict:
     phases["make_spring_s"] = time.perf_counter() - mark
     mark = time.perf_counter()
     spring.preload(PRELOAD)
+    spring.outputs()                    # a master reads the initial outputs
     phases["preload_s"] = time.perf_counter() - mark
     mark = time.perf_counter()
     spring.advance(STEP, PRELOAD, None, stiffness=True)
@@ -71,23 +87,35 @@ def _child(design: str, spawned: float) -> dict:
         func = dispatcher.py_func
         name = f"{func.__module__}.{func.__qualname__}"
         entry = kernels.setdefault(name, {"kernel": name, "compiles": 0, "inclusive_s": 0.0,
-                                          "exclusive_s": 0.0, "llvm_s": 0.0, "signatures": []})
+                                          "exclusive_s": 0.0, "llvm_s": 0.0, "module_kb": 0.0,
+                                          "signatures": []})
         overload = dispatcher.overloads.get(tuple(args))
         llvm = overload.metadata["timers"]["llvm_lock"] if overload is not None else 0.0
+        passes, module_kb = {}, 0.0
+        if overload is not None:
+            module_kb = len(overload.library.get_llvm_str()) / 1e3
+            for pipeline in overload.metadata["pipeline_times"].values():
+                for name, timing in pipeline.items():
+                    pass_name = name.split("_", 1)[1]
+                    passes[pass_name] = passes.get(pass_name, 0.0) + timing.run
         entry["compiles"] += 1
         entry["inclusive_s"] += inclusive
         entry["exclusive_s"] += exclusive
         entry["llvm_s"] += llvm
+        entry["module_kb"] += module_kb
         entry["signatures"].append({"args": "(" + ", ".join(map(str, args)) + ")",
                                     "inclusive_s": round(inclusive, 3),
                                     "exclusive_s": round(exclusive, 3),
-                                    "llvm_s": round(llvm, 3), "nested_in_compile": depth > 0})
+                                    "llvm_s": round(llvm, 3), "nested_in_compile": depth > 0,
+                                    "slowest_passes_s": {name: round(t, 3) for name, t in sorted(
+                                        passes.items(), key=lambda item: -item[1])[:4]}})
     table = sorted(kernels.values(), key=lambda k: -k["inclusive_s"])
     for entry in table:
-        for key in ("inclusive_s", "exclusive_s", "llvm_s"):
+        for key in ("inclusive_s", "exclusive_s", "llvm_s", "module_kb"):
             entry[key] = round(entry[key], 3)
     return {"to_first_step_s": first_step, "to_first_step_cpu_s": first_step_cpu,
-            "phases": phases,
+            "python_reference_s": python_reference_s(), "phases": phases,
+            "optimised_ir_kb": round(sum(k["module_kb"] for k in table)),
             "compile_s": sum(e[3] for e in events), "kernels": table}
 
 
@@ -108,7 +136,7 @@ def main() -> None:
         spawned = time.time()
         out = subprocess.run([sys.executable, __file__, "--child", "--design", args.design,
                               "--spawned", repr(spawned)], env=env, check=True,
-                             capture_output=True, text=True).stdout
+                             stdout=subprocess.PIPE, text=True).stdout
     result = json.loads(out.splitlines()[-1])
     sys.path.insert(0, os.path.dirname(__file__))
     from bench_model import reference_ms

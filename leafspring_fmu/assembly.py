@@ -12,10 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, uint64
+from numba import uint64
 
 from .beam import corotational
 from .contact import _contact_kernel
+from .jit import callee, kernel
 from .joints import slider as joints_slider
 
 from .geometry import Mesh
@@ -157,7 +158,7 @@ def scatter_targets(dofs: np.ndarray, n: int, kl: int, ku: int, nk: int) -> np.n
                              band + 2 * n * nk + (i - n) * nk + j - n)).astype(np.int64)
 
 
-@njit(cache=True)
+@kernel
 def _scatter_mapped(dofs, f, K, targets, R, buf, with_tangent):
     """Add element blocks f (m, p) into R and K (m, p, p) into the flat matrix buffer at
     their ``scatter_targets`` (the tangent only if ``with_tangent``)."""
@@ -172,7 +173,7 @@ def _scatter_mapped(dofs, f, K, targets, R, buf, with_tangent):
                     buf[uint64(targets[e, a, b])] += K[e, a, b]
 
 
-@njit(cache=True)
+@callee
 def _gather(u, dofs):
     """u[dofs] for a (m, p) index array."""
     m, p = dofs.shape
@@ -183,7 +184,7 @@ def _gather(u, dofs):
     return out
 
 
-@njit(cache=True)
+@kernel
 def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cparams, cmu,
                     model, slider, sstate, smu, n, kl, ku, nk, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.

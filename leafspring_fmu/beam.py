@@ -17,10 +17,11 @@ tangent (c = ∂ḋ/∂d of the integrator). The returned local forces are the e
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def corotational(X0a, X0b, da, db, EA, kb, va=None, vb=None, beta_d=0.0, c_factor=0.0,
                  with_tangent=True):
     """Internal forces and tangent of all elements.

@@ -19,9 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .friction import MODEL_CODES, friction_force
+from .jit import kernel
 
 COMPLEX_STEP = 1e-30
 
@@ -49,7 +49,7 @@ class ContactResult:
     xi: np.ndarray       # (n,)
 
 
-@njit(cache=True)
+@kernel
 def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_damp, ramp_len,
                     f_old, S_old, stick_old, mu_s, mu_d, model, k_t, v_s, v_t, dt, with_tangent=True):
     n = q.shape[0]

@@ -17,13 +17,14 @@ loaded spring creeps and the quasi-static loop depends on the rate.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .jit import callee
 
 ELASTIC_SLIP, VELOCITY_REGULARISED = 0, 1
 MODEL_CODES = {"elastic-slip": ELASTIC_SLIP, "velocity-regularised": VELOCITY_REGULARISED}
 
 
-@njit(cache=True)
+@callee
 def elastic_slip(f_old, dS, F_n, stick_old, mu_s, mu_d, k_t):
     """Return mapping. Returns (f, stick)."""
     f_trial = f_old + k_t * dS
@@ -34,7 +35,7 @@ def elastic_slip(f_old, dS, F_n, stick_old, mu_s, mu_d, k_t):
     return mu_d * F_n * sign, False
 
 
-@njit(cache=True)
+@callee
 def adams_step(x, x0, h0, x1, h1):
     """MSC.ADAMS STEP: cubic from (x0, h0) to (x1, h1), constant outside."""
     if x.real <= x0:
@@ -45,7 +46,7 @@ def adams_step(x, x0, h0, x1, h1):
     return h0 + (h1 - h0) * s * s * (3.0 - 2.0 * s)
 
 
-@njit(cache=True)
+@callee
 def velocity_regularised(v, F_n, mu_s, mu_d, v_s, v_t):
     """ADAMS friction force for slip velocity v (m/s). Returns (f, stick) with
     stick = |v| < v_s (the stiction regime)."""
@@ -56,7 +57,7 @@ def velocity_regularised(v, F_n, mu_s, mu_d, v_s, v_t):
     return adams_step(speed, v_s, mu_s, v_t, mu_d) * F_n * sign, False
 
 
-@njit(cache=True)
+@callee
 def friction_force(model, f_old, dS, F_n, stick_old, mu_s, mu_d, k_t, dt, v_s, v_t):
     """Dispatch on the law code (ELASTIC_SLIP | VELOCITY_REGULARISED)."""
     if model == ELASTIC_SLIP:
@@ -64,7 +65,7 @@ def friction_force(model, f_old, dS, F_n, stick_old, mu_s, mu_d, k_t, dt, v_s, v
     return velocity_regularised(dS / dt, F_n, mu_s, mu_d, v_s, v_t)
 
 
-@njit(cache=True)
+@callee
 def commit(model, k_t, f_old, S_old, F_n, f_t, stick, S):
     """Friction history after a converged step, per contact (arrays (n,)): committed
     force and stick flag (an open contact forgets its force and sticks when it closes),

@@ -9,15 +9,15 @@ design's shackle coefficients, with the same laws as the interleaf contacts.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .friction import friction_force
+from .jit import kernel
 
 SLIDER_PENALTY = 1e11           # N/m: 0.15 µm of play at 15 kN
 SHACKLE_AXIAL_STIFFNESS = 1e10  # N (EA of the link)
 
 
-@njit(cache=True)
+@kernel
 def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t,
            vz=0.0, beta_d=0.0, c_factor=0.0):
     """Slider forces at the rear eye displacement (ux, uz) and vertical velocity vz; the

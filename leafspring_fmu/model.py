@@ -603,10 +603,11 @@ class LeafSpring:
         """Load the spring quasi-statically to the deflection z (m) by the steps of
         ``quasi_static([z], increment)``, to the same state, without recording them: one
         compiled step (``advance``) at a time, so a fresh process compiles only the step
-        (the FMU's initialization), not the rig loop as well."""
+        (the FMU's initialization), not the rig loop as well. The last step computes the
+        static stiffness (an FMU's initial outputs include it)."""
         h, path = self._quasi_static_samples([z], increment)
         for k in range(1, len(h)):
-            self.advance(h[k], path[k], quasi_static=True)
+            self.advance(h[k], path[k], quasi_static=True, stiffness=k == len(h) - 1)
 
     def _quasi_static_samples(self, path, increment) -> tuple:
         """The step sizes (s) and seat deflections (m) (lists, the current state first) of

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import llvmlite.binding as llvm
 import numpy as np
-from numba import njit, types, uint64
+from numba import types, uint64
 from numba.extending import get_cython_function_address
 from scipy.linalg import lapack
 
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
+from .jit import callee, inlined, kernel
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class BandedLU:
         return x
 
 
-@njit(inline="always")
+@inlined
 def copy_into(target, source):
     """target[:] = source for 1-D arrays of the same length, as a loop: numba's slice
     assignment compiles a formatted shape-mismatch message into every kernel that uses
@@ -65,7 +66,19 @@ def copy_into(target, source):
         target[i] = source[i]
 
 
-@njit(cache=True)
+@inlined
+def same_values(a, b):
+    """``np.array_equal`` of 1-D arrays, as a loop (numba's compiles a broadcasting
+    comparison for each pair of array types)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@callee
 def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     """Generalized-α residual of the unknowns, (n,), and its max norm."""
     res = np.empty(n)
@@ -78,7 +91,7 @@ def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     return res, norm
 
 
-@njit(cache=True)
+@kernel
 def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
     """Predictor of the unknowns (in place): constant-velocity extrapolation plus the
     static following ``dudz`` of how far the seat leads its own extrapolation
@@ -89,7 +102,7 @@ def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
         v[i] = v0[i] + h * ((1.0 - gamma) * a0[i] + gamma * a[i])
 
 
-@njit(cache=True)
+@callee
 def newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n):
     """u += du for the unknowns and the Newmark acceleration and velocity that go with it
     (in place)."""
@@ -108,7 +121,7 @@ _dgbtrf = types.ExternalFunction("leafspring_dgbtrf", types.void(*[_VP] * 8))
 _dgbtrs = types.ExternalFunction("leafspring_dgbtrs", types.void(*[_VP] * 11))
 
 
-@njit(cache=True)
+@callee
 def lapack_band(band, kl):
     """The band (n, kl + ku + 1) with the kl rows on top that LAPACK's pivoted LU fills."""
     n, ldab = band.shape
@@ -118,7 +131,7 @@ def lapack_band(band, kl):
     return ab
 
 
-@njit(cache=True)
+@callee
 def band_factor(ab, kl, ku, piv):
     """In-place LU of ``ab`` (n, 2kl+ku+1) = LAPACK column-major (``lapack_band``);
     returns info."""
@@ -129,7 +142,7 @@ def band_factor(ab, kl, ku, piv):
     return dims[4]
 
 
-@njit(cache=True)
+@callee
 def band_solve(ab, kl, ku, piv, rhs):
     """Solve with the factors of ``band_factor``; returns a new vector."""
     n, ldab = ab.shape
@@ -148,7 +161,7 @@ PIVOT_FLOOR = 1e-13     # smallest pivot of the LU without pivoting, relative to
 # The profile LU and its solves index the band as a flat vector with unsigned offsets:
 # numba checks every signed index for wrap-around (negative indices), which keeps LLVM
 # from vectorising these short inner loops (3x slower).
-@njit(cache=True)
+@callee
 def profile_factor(ab, kl, ku, reach):
     """In-place LU without pivoting of the band ``ab`` (n, kl+ku+1) (the storage of
     ``assembly.BandedAssembler``), inside the envelope: column k of L and row k of U end at row/column ``reach[k]``
@@ -183,7 +196,7 @@ def profile_factor(ab, kl, ku, reach):
     return True
 
 
-@njit(cache=True)
+@callee
 def profile_solve(ab, kl, ku, reach, rhs):
     """Solve with the factors of ``profile_factor`` (same ``reach``); returns a new vector."""
     n, ldab = ab.shape
@@ -208,7 +221,7 @@ def profile_solve(ab, kl, ku, reach, rhs):
     return x
 
 
-@njit(cache=True)
+@kernel
 def profile_bilinear(ab, kl, ku, reach, b, c):
     """cᵀ·A⁻¹·b with the factors of ``profile_factor`` for b, c (n,) that are zero before
     some index (a coupling to a few DOFs): the forward sweep starts at b's first nonzero,
@@ -241,7 +254,7 @@ def profile_bilinear(ab, kl, ku, reach, b, c):
     return np.dot(c[first_c:], x[first_c:]) if first_c < n else 0.0
 
 
-@njit(cache=True)
+@kernel
 def factor(band, weight, diag, kl, ku, reach):
     """LU factors of weight·band + diag(diag) without pivoting, in place of ``band``
     (n, kl+ku+1). Returns (factors, pivots, ok); pivots[0] == 0 marks unpivoted factors
@@ -254,7 +267,7 @@ def factor(band, weight, diag, kl, ku, reach):
     return band, np.zeros(band.shape[0], dtype=np.int32), profile_factor(band, kl, ku, reach)
 
 
-@njit(cache=True)
+@kernel
 def pivoted_factor(band, weight, diag, kl, ku):
     """LAPACK's pivoted LU of weight·band + diag(diag) (band intact). Returns (factors,
     pivots, ok)."""
@@ -267,7 +280,7 @@ def pivoted_factor(band, weight, diag, kl, ku):
     return lu, piv, band_factor(lu, kl, ku, piv) == 0
 
 
-@njit(cache=True)
+@kernel
 def solve(lu, kl, ku, reach, piv, rhs):
     """Solve with the factors of ``factor``; returns a new vector."""
     if piv.shape[0] > 0 and piv[0] == 0:
@@ -278,7 +291,7 @@ def solve(lu, kl, ku, reach, piv, rhs):
 CONVERGED, NOT_CONVERGED, SINGULAR, NON_FINITE = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@callee
 def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
     if quasi_static:
         for i in range(n):
@@ -287,7 +300,7 @@ def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
         newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n)
 
 
-@njit(cache=True)
+@callee
 def _mask(ev):
     """Friction and contact status of an evaluation: stick flags, closed flags, slider."""
     stick, Fn = ev[12], ev[9]
@@ -299,19 +312,25 @@ def _mask(ev):
     return m
 
 
-@njit(cache=True)
-def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma,
-                 rtol, force_floor, max_iter, contraction, min_step, lu, piv, have_lu,
-                 beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
-                 n, kl, ku, nk, reach):
+@inlined
+def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, have_lu, system,
+                 cstate, sstate):
     """Modified Newton for one step (compiled): the factorised Jacobian ``lu`` is kept
     across iterations and steps while the residual contracts by ``contraction`` per
     iteration; otherwise the iterate goes back and takes a full Newton step, and a full
     step that increases the residual is backtracked (down to ``min_step``). ``reach``:
     the envelope of the LU (``factor``). u, v, a enter
     as the predictor (knowns set) and are updated in place; ``lu``/``piv`` are only read
-    (a renewal allocates new factors, so a saved state keeps its own).
+    (a renewal allocates new factors, so a saved state keeps its own). control and
+    system as ``step_kernel.advance``; cstate: the committed contact (f, S, stick),
+    sstate the slider's [f, S, stick] (the arguments of ``assemble_system``).
+    Inlined into ``advance`` (its only caller): as a kernel of its own, the assembly,
+    factorisations and solves it calls would be optimised and compiled once more.
     Returns (status, iterations, evaluation tuple, lu, piv, have_lu, norm, scale)."""
+    (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
+     _) = control
+    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
+     reach) = system
     c_factor = 0.0 if quasi_static else gamma / (beta * h)
     mass_coef = 0.0 if quasi_static else (1.0 - alpha_m) / (beta * h * h)
     fresh = False
@@ -346,7 +365,7 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         for i in range(n, R.shape[0]):
             scale = max(scale, abs(R[i]))
         mask = _mask(ev)
-        settled = mask_prev.shape[0] == 0 or np.array_equal(mask, mask_prev) or it >= max_iter // 2
+        settled = mask_prev.shape[0] == 0 or same_values(mask, mask_prev) or it >= max_iter // 2
         if norm <= rtol * scale and settled:
             return CONVERGED, it, ev, lu, piv, have_lu, norm, scale
         if have_last and norm > contraction * norm_prev:

@@ -17,14 +17,15 @@ from types import SimpleNamespace
 
 import numpy as np
 from numba import config as numba_config
-from numba import njit, types
+from numba import types
 from numba.experimental import structref
 
 from .assembly import TANGENT, assemble_system
 from .friction import commit as friction_commit
+from .jit import callee, inlined, kernel
 from .joints import SLIDER_PENALTY
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
-                     pivoted_factor, profile_bilinear, solve)
+                     pivoted_factor, profile_bilinear, same_values, solve)
 from .stress import summarise
 
 OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -82,7 +83,7 @@ class StepConstants(structref.StructRefProxy):
 structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec"])
 
 
-@njit(cache=True)
+@kernel
 def _compiled_step_constants(system, spec):
     return StepConstants(system, spec)
 
@@ -95,21 +96,21 @@ def step_constants(system, spec):
     return _compiled_step_constants(system, spec)
 
 
-@njit(inline="always")
+@inlined
 def carried_part(carried, offsets, part):
     """Part ``part`` (one of C_U … C_ENERGY) of a carried vector (a view, 1-D); inlined
     (as a kernel of its own it would be compiled once per value of ``part``)."""
     return carried[offsets[part]:offsets[part + 1]]
 
 
-@njit(cache=True)
+@callee
 def unchanged_or(old, new):
     """``old`` if ``new`` holds the same values (handing an input array back to Python
     costs nothing), else ``new``."""
-    return old if np.array_equal(old, new) else new
+    return old if same_values(old, new) else new
 
 
-@njit(cache=True)
+@kernel
 def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
     """Seat force, frame loads at the eyes, shackle travel and friction work into ``out``
     (the outputs that do not depend on how the leaves are modelled). R, u: (n_all,)."""
@@ -127,7 +128,7 @@ def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
     out[ENERGY] = energy
 
 
-@njit(cache=True)
+@callee
 def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
     """Wind-up moment My (N·m, counter-clockwise in x–z) about the seat point from the
     end forces of the clamp-edge elements at their clamp nodes (X0, dofs: (n_half, ...))."""
@@ -141,7 +142,7 @@ def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
     return M
 
 
-@njit(cache=True)
+@kernel
 def beam_outputs(ev, u, energy, spec, out):
     """All outputs of an evaluation tuple of ``assemble_system`` at u (n_all,) into
     ``out``; spec = (support DOF indices, (clamp elements, their clamp-node X0 and DOFs,
@@ -154,7 +155,7 @@ def beam_outputs(ev, u, energy, spec, out):
     summarise(ev[5], ev[6], stations, gauges, out[STRESS:])
 
 
-@njit(cache=True)
+@kernel
 def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, slider_N, history,
                    model, k_t, cand_lo, cand_hi):
     """Friction history after a converged step from the evaluation there (contact normal
@@ -177,7 +178,7 @@ def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, sl
     return f, S_new, stick_new, elem, slider, work + sw
 
 
-@njit(cache=True)
+@kernel
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
             have_lu, constants, history, layout, with_stiffness):
     """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
@@ -196,11 +197,9 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     have_lu, stick, element, slider [f, S, stick] (the history's own arrays where they did
     not change), static stiffness (N/m, ``static_stiffness``; NaN unless
     ``with_stiffness``)). The carried vector is only meaningful if the step converged."""
-    (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
-     secant_min_dz) = control
+    _, _, _, beta, gamma, _, _, _, _, _, secant_min_dz = control
     system, spec = constants.system, constants.spec
-    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, cand_lo,
-     cand_hi, reach) = system
+    _, _, _, _, cparams, _, model, _, _, n, _, _, _, cand_lo, cand_hi, _ = system
     idx = spec[0]
     iz, ix = idx[SEAT_Z], idx[SEAT_X]
     carried = np.zeros(layout[-1])
@@ -221,10 +220,8 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
         newmark_predict(u, v, a, u0, v0, a0, dudz0, dz - h * v0[iz], h, beta, gamma, n)
     f_c, S_c, stick_c, elem_c, slider_c = history
     status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
-        u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma, rtol,
-        force_floor, max_iter, contraction, min_step, lu, piv, have_lu, beta_d, beam, link,
-        contact, (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl, ku, nk,
-        reach)
+        u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, have_lu, system,
+        (f_c, S_c, stick_c), slider_c)
     if status != CONVERGED:
         return (status, its, norm, scale, carried, lu, piv, have_lu, stick_c, elem_c, slider_c,
                 np.nan)
@@ -253,12 +250,13 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
             unchanged_or(elem_c, elem), unchanged_or(slider_c, slider_new), stiffness)
 
 
-@njit(cache=True)
+@inlined
 def static_stiffness(u, h, system, history, seat_z):
     """Static tangent dFz/dz (N/m) at u (n_all,) with the friction law's tangent of a
     step of size h from ``history`` (sticking contacts stick), no inertia, no damping:
     K_zz − K_zu·K_uu⁻¹·K_uz (one assembly and factorisation). NaN if K_uu is singular.
-    system, history as ``advance``; seat_z: the seat's DOF."""
+    system, history as ``advance``; seat_z: the seat's DOF. Inlined into ``advance`` (as
+    ``newton_solve``); called from Python it is a kernel of its own."""
     (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
      reach) = system
     f_c, S_c, stick_c, _, slider_c = history
@@ -280,7 +278,7 @@ def static_stiffness(u, h, system, history, seat_z):
     return ev[4][iz, iz] - np.dot(ev[3][iz], solve(lu, kl, ku, reach, piv, K_uz))
 
 
-@njit(cache=True)
+@kernel
 def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
     sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),

@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .design import Design
 from .geometry import Mesh
+from .jit import callee, kernel
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ class StressRecovery:
                            sigma_top=top, sigma_bottom=bottom, von_mises=vm)
 
 
-@njit(cache=True)
+@kernel
 def fibre_stresses(local, length, elem, end, A, W, side):
     """Top and bottom fibre and von Mises stress (Pa) at every station, (n_station,) each."""
     n = elem.shape[0]
@@ -111,7 +111,7 @@ def fibre_stresses(local, length, elem, end, A, W, side):
     return top, bottom, vm
 
 
-@njit(cache=True)
+@callee
 def summarise(local, length, stations, gauges, out):
     """Largest von Mises stress (Pa), its leaf (1-based) and free-shape x (m) into
     out[0:3], the per-leaf maxima into out[3:3 + n_leaf] and the gauges' bending-fibre

@@ -1,0 +1,15 @@
+"""The numba decorators of the compiled kernels, chosen for what compiling them costs.
+
+``kernel``: a compiled function that Python calls, cached on disk. ``callee``: one that
+only compiled code calls, compiled without the Python wrapper (the unboxing and boxing
+code numba would otherwise compile with every function). ``inlined``: inlined into its
+callers by numba: a function with a single caller whose own callees would otherwise be
+optimised and compiled once more in it, or one too small for a compilation of its own.
+None gets numba's C-callable wrapper (for first-class function use, which the model has
+none of).
+"""
+from numba import njit
+
+kernel = njit(cache=True, no_cfunc_wrapper=True)
+callee = njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
+inlined = njit(cache=True, inline="always")

@@ -229,7 +229,10 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
         cparams[0], cparams[1], cparams[2], cparams[3], cparams[4], f_old, S_old, stick_old,
         cmu[0], cmu[1], model, cparams[5], cparams[6], cparams[7], dt, with_tangent)
     if c_factor != 0.0 and with_tangent:
-        Kc = Kc + c_factor * Cc
+        for c in range(Kc.shape[0]):            # Kc += c_factor·Cc as a loop (an array
+            for i in range(9):                  # expression compiles broadcasting code)
+                for j in range(9):
+                    Kc[c, i, j] += c_factor * Cc[c, i, j]
     _scatter_mapped(dofs_c, fc, Kc, ctargets, R, buf, with_tangent)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
     sdofs, stargets = slider

@@ -5,20 +5,22 @@ type signature. Prints JSON.
     python benchmarks/bench_compile.py [--cache-dir DIR] [--design taper-4leaf]
 
 The model path is the FMU's (``fmu/slave.py``): ``LeafSpring`` of the design, loaded
-quasi-statically from the free shape to z = 50.03 mm (``preload``), then one 1 ms
-``advance`` with the static stiffness. It runs in a child process with ``NUMBA_CACHE_DIR`` set to a new empty
-folder (or ``--cache-dir``: a second run with the same folder measures a warm start).
+quasi-statically from the free shape to z = 50.03 mm (``preload``), the initial outputs
+read (as a master does), then one 1 ms ``advance`` with the static stiffness. It runs in
+a child process with ``NUMBA_CACHE_DIR`` set to a new empty folder (or ``--cache-dir``: a
+second run with the same folder measures a warm start).
 
 Per kernel, from numba's ``numba:compile`` events: ``inclusive_s`` is the time of its
 compilations including the kernels it calls that were compiled during them,
 ``exclusive_s`` without those (what compiling, optimising and linking the kernel's own
 module cost: numba links the callees' code into each caller and optimises it again),
 ``llvm_s`` the part of ``inclusive_s`` spent in LLVM, ``module_kb`` the size of its
-optimised LLVM module (its own code and the callees linked into it: what LLVM optimised and
-compiled to machine code). On a shared machine the process's CPU time to the first step
-(``to_first_step_cpu_s``) is the fairer number, with ``python_reference_s`` (a fixed
-Python workload's CPU time, after the run) for how fast the machine was. Kernels of numba itself
-(overloads of numpy functions) are reported under their own names.
+optimised LLVM module (its own code and the callees linked into it: what LLVM optimised
+and compiled to machine code), and per signature the slowest compiler passes. Kernels of
+numba itself (overloads of numpy functions) are reported under their own names. On a
+shared machine the process's CPU time to the first step (``to_first_step_cpu_s``) is the
+fairer number, with ``python_reference_s`` (a fixed Python workload's CPU time, after the
+run) for how fast the machine was; the module sizes do not depend on the machine.
 """
 from __future__ import annotations
 
@@ -95,8 +97,8 @@ def _child(design: str, spawned: float) -> dict:
         if overload is not None:
             module_kb = len(overload.library.get_llvm_str()) / 1e3
             for pipeline in overload.metadata["pipeline_times"].values():
-                for name, timing in pipeline.items():
-                    pass_name = name.split("_", 1)[1]
+                for numbered_pass, timing in pipeline.items():     # "12_native_lowering"
+                    pass_name = numbered_pass.split("_", 1)[1]
                     passes[pass_name] = passes.get(pass_name, 0.0) + timing.run
         entry["compiles"] += 1
         entry["inclusive_s"] += inclusive
@@ -107,8 +109,9 @@ def _child(design: str, spawned: float) -> dict:
                                     "inclusive_s": round(inclusive, 3),
                                     "exclusive_s": round(exclusive, 3),
                                     "llvm_s": round(llvm, 3), "nested_in_compile": depth > 0,
-                                    "slowest_passes_s": {name: round(t, 3) for name, t in sorted(
-                                        passes.items(), key=lambda item: -item[1])[:4]}})
+                                    "slowest_passes_s": {
+                                        pass_name: round(t, 3) for pass_name, t in sorted(
+                                            passes.items(), key=lambda item: -item[1])[:4]}})
     table = sorted(kernels.values(), key=lambda k: -k["inclusive_s"])
     for entry in table:
         for key in ("inclusive_s", "exclusive_s", "llvm_s", "module_kb"):
@@ -145,7 +148,7 @@ def main() -> None:
         "cache": "warm" if warm else "empty",
         "machine": {"cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0],
                     "reference_loop_ms": reference_ms()},
-        "path": f"LeafSpring, preload({PRELOAD}), advance({STEP}, {PRELOAD}, "
+        "path": f"LeafSpring, preload({PRELOAD}), outputs(), advance({STEP}, {PRELOAD}, "
                 "stiffness=True)",
         **result}, indent=1))
 

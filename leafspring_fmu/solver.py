@@ -68,7 +68,7 @@ def copy_into(target, source):
 
 @inlined
 def same_values(a, b):
-    """``np.array_equal`` of 1-D arrays, as a loop (numba's compiles a broadcasting
+    """``np.array_equal`` of 1-D arrays, as a loop (numba's version compiles a broadcasting
     comparison for each pair of array types)."""
     if a.shape[0] != b.shape[0]:
         return False
@@ -390,7 +390,8 @@ def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, hav
                 return NON_FINITE, it, ev, lu, piv, have_lu, norm, scale
             if ev[1].shape[0] == 0:
                 ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
-                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, TANGENT)
+                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
+                                     TANGENT)
             weight = 1.0 if quasi_static else 1.0 - alpha_f
             diag = np.zeros(n) if quasi_static else mass_coef * mass
             lu, piv, ok = factor(ev[1], weight, diag, kl, ku, reach)     # the band is spent

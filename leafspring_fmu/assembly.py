@@ -14,12 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 from numba import uint64
 
-from .kernel_cache import kernel
 from .beam import corotational
 from .contact import _contact_kernel
+from .jit import callee, kernel
 from .joints import slider as joints_slider
 
 from .geometry import Mesh
+
+# ``assemble_system``'s with_tangent from compiled code: numpy booleans, which numba types
+# as bool; a True/False constant is typed as its literal value and compiles the kernel,
+# and everything it calls, once more for each value
+TANGENT, RESIDUAL_ONLY = np.True_, np.False_
 
 
 @dataclass(frozen=True)
@@ -168,7 +173,7 @@ def _scatter_mapped(dofs, f, K, targets, R, buf, with_tangent):
                     buf[uint64(targets[e, a, b])] += K[e, a, b]
 
 
-@kernel
+@callee
 def _gather(u, dofs):
     """u[dofs] for a (m, p) index array."""
     m, p = dofs.shape
@@ -181,7 +186,7 @@ def _gather(u, dofs):
 
 @kernel
 def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cparams, cmu,
-                    model, slider, sstate, smu, n, kl, ku, nk, with_tangent=True):
+                    model, slider, sstate, smu, n, kl, ku, nk, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
 
     beam, link: (dofs (m, 6), X0a, X0b, EA, kb, scatter targets) of the leaf elements and
@@ -213,7 +218,9 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
     ldofs, lX0a, lX0b, lEA, lkb, ltargets = link
     if ldofs.shape[0] > 0:
         Ul = _gather(u, ldofs)
-        f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb)
+        still = np.zeros_like(Ul)           # the link is undamped (the leaves' signature)
+        f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb, still[:, :3],
+                                      still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(ldofs, f_l, K_l, ltargets, R, buf, with_tangent)
     X0c, offc, dofs_c, arc0, len0, side, ctargets = contact
     f_old, S_old, stick_old = cstate
@@ -222,7 +229,10 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
         cparams[0], cparams[1], cparams[2], cparams[3], cparams[4], f_old, S_old, stick_old,
         cmu[0], cmu[1], model, cparams[5], cparams[6], cparams[7], dt, with_tangent)
     if c_factor != 0.0 and with_tangent:
-        Kc = Kc + c_factor * Cc
+        for c in range(Kc.shape[0]):            # Kc += c_factor·Cc as a loop (an array
+            for i in range(9):                  # expression compiles broadcasting code)
+                for j in range(9):
+                    Kc[c, i, j] += c_factor * Cc[c, i, j]
     _scatter_mapped(dofs_c, fc, Kc, ctargets, R, buf, with_tangent)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
     sdofs, stargets = slider

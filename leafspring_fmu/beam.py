@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel_cache import kernel
+from .jit import kernel
 
 
 @kernel

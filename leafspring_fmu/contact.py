@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernel_cache import kernel
 from .friction import MODEL_CODES, friction_force
+from .jit import kernel
 
 COMPLEX_STEP = 1e-30
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel_cache import kernel
 from .friction import friction_force
+from .jit import kernel
 
 SLIDER_PENALTY = 1e11           # N/m: 0.15 µm of play at 15 kN
 SHACKLE_AXIAL_STIFFNESS = 1e10  # N (EA of the link)

@@ -136,9 +136,8 @@ class KernelCache(FunctionCache):
             return None
 
 
-def kernel(function=None, **options):
-    """``numba.njit`` with the content-keyed persistent cache: ``@kernel`` or
-    ``@kernel(**njit options)``."""
+def cached_njit(**options):
+    """A decorator: ``numba.njit(**options)`` with the content-keyed persistent cache."""
     def decorate(py_func):
         dispatcher = njit(**options)(py_func)
         if not hasattr(dispatcher, "enable_caching"):      # NUMBA_DISABLE_JIT
@@ -150,7 +149,7 @@ def kernel(function=None, **options):
                           f"is not writable; kernels are compiled in memory (set {CACHE_DIR_VARIABLE} "
                           "to a writable folder to keep them)")
         return dispatcher
-    return decorate if function is None else decorate(function)
+    return decorate
 
 
 def _problem(message: str) -> None:

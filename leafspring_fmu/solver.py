@@ -16,8 +16,8 @@ from numba import types, uint64
 from numba.extending import get_cython_function_address
 from scipy.linalg import lapack
 
-from .kernel_cache import kernel
-from .assembly import assemble_system
+from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
+from .jit import callee, inlined, kernel
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,28 @@ class BandedLU:
         return x
 
 
-@kernel
+@inlined
+def copy_into(target, source):
+    """target[:] = source for 1-D arrays of the same length, as a loop: numba's slice
+    assignment compiles a formatted shape-mismatch message into every kernel that uses
+    it (seconds of compile time each)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
+
+
+@inlined
+def same_values(a, b):
+    """``np.array_equal`` of 1-D arrays, as a loop (numba's version compiles a broadcasting
+    comparison for each pair of array types)."""
+    if a.shape[0] != b.shape[0]:
+        return False
+    for i in range(a.shape[0]):
+        if a[i] != b[i]:
+            return False
+    return True
+
+
+@callee
 def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     """Generalized-α residual of the unknowns, (n,), and its max norm."""
     res = np.empty(n)
@@ -90,7 +111,7 @@ def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
         v[i] = v0[i] + h * ((1.0 - gamma) * a0[i] + gamma * a[i])
 
 
-@kernel
+@callee
 def newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n):
     """u += du for the unknowns and the Newmark acceleration and velocity that go with it
     (in place)."""
@@ -109,16 +130,17 @@ _dgbtrf = types.ExternalFunction("leafspring_dgbtrf", types.void(*[_VP] * 8))
 _dgbtrs = types.ExternalFunction("leafspring_dgbtrs", types.void(*[_VP] * 11))
 
 
-@kernel
+@callee
 def lapack_band(band, kl):
     """The band (n, kl + ku + 1) with the kl rows on top that LAPACK's pivoted LU fills."""
     n, ldab = band.shape
     ab = np.zeros((n, ldab + kl))
-    ab[:, kl:] = band
+    for i in range(n):
+        copy_into(ab[i, kl:], band[i])
     return ab
 
 
-@kernel
+@callee
 def band_factor(ab, kl, ku, piv):
     """In-place LU of ``ab`` (n, 2kl+ku+1) = LAPACK column-major (``lapack_band``);
     returns info."""
@@ -129,7 +151,7 @@ def band_factor(ab, kl, ku, piv):
     return dims[4]
 
 
-@kernel
+@callee
 def band_solve(ab, kl, ku, piv, rhs):
     """Solve with the factors of ``band_factor``; returns a new vector."""
     n, ldab = ab.shape
@@ -148,7 +170,7 @@ PIVOT_FLOOR = 1e-13     # smallest pivot of the LU without pivoting, relative to
 # The profile LU and its solves index the band as a flat vector with unsigned offsets:
 # numba checks every signed index for wrap-around (negative indices), which keeps LLVM
 # from vectorising these short inner loops (3x slower).
-@kernel
+@callee
 def profile_factor(ab, kl, ku, reach):
     """In-place LU without pivoting of the band ``ab`` (n, kl+ku+1) (the storage of
     ``assembly.BandedAssembler``), inside the envelope: column k of L and row k of U end at row/column ``reach[k]``
@@ -183,7 +205,7 @@ def profile_factor(ab, kl, ku, reach):
     return True
 
 
-@kernel
+@callee
 def profile_solve(ab, kl, ku, reach, rhs):
     """Solve with the factors of ``profile_factor`` (same ``reach``); returns a new vector."""
     n, ldab = ab.shape
@@ -278,7 +300,7 @@ def solve(lu, kl, ku, reach, piv, rhs):
 CONVERGED, NOT_CONVERGED, SINGULAR, NON_FINITE = 0, 1, 2, 3
 
 
-@kernel
+@callee
 def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
     if quasi_static:
         for i in range(n):
@@ -287,7 +309,7 @@ def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
         newmark_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n)
 
 
-@kernel
+@callee
 def _mask(ev):
     """Friction and contact status of an evaluation: stick flags, closed flags, slider."""
     stick, Fn = ev[12], ev[9]
@@ -299,19 +321,25 @@ def _mask(ev):
     return m
 
 
-@kernel
-def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_f, beta, gamma,
-                 rtol, force_floor, max_iter, contraction, min_step, lu, piv, have_lu,
-                 beta_d, beam, link, contact, cstate, cparams, cmu, model, slider, sstate, smu,
-                 n, kl, ku, nk, reach):
+@inlined
+def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, have_lu, system,
+                 cstate, sstate):
     """Modified Newton for one step (compiled): the factorised Jacobian ``lu`` is kept
     across iterations and steps while the residual contracts by ``contraction`` per
     iteration; otherwise the iterate goes back and takes a full Newton step, and a full
     step that increases the residual is backtracked (down to ``min_step``). ``reach``:
     the envelope of the LU (``factor``). u, v, a enter
     as the predictor (knowns set) and are updated in place; ``lu``/``piv`` are only read
-    (a renewal allocates new factors, so a saved state keeps its own).
+    (a renewal allocates new factors, so a saved state keeps its own). control and
+    system as ``step_kernel.advance``; cstate: the committed contact (f, S, stick),
+    sstate the slider's [f, S, stick] (the arguments of ``assemble_system``).
+    Inlined into ``advance`` (its only caller): as a kernel of its own, the assembly,
+    factorisations and solves it calls would be optimised and compiled once more.
     Returns (status, iterations, evaluation tuple, lu, piv, have_lu, norm, scale)."""
+    (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
+     _) = control
+    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
+     reach) = system
     c_factor = 0.0 if quasi_static else gamma / (beta * h)
     mass_coef = 0.0 if quasi_static else (1.0 - alpha_m) / (beta * h * h)
     fresh = False
@@ -332,7 +360,7 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
     for it in range(max_iter):
         if it > 0:
             ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate, cparams,
-                                 cmu, model, slider, sstate, smu, n, kl, ku, nk, False)
+                                 cmu, model, slider, sstate, smu, n, kl, ku, nk, RESIDUAL_ONLY)
         R = ev[0]
         if quasi_static:
             res = R[:n].copy()
@@ -346,22 +374,22 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         for i in range(n, R.shape[0]):
             scale = max(scale, abs(R[i]))
         mask = _mask(ev)
-        settled = mask_prev.shape[0] == 0 or np.array_equal(mask, mask_prev) or it >= max_iter // 2
+        settled = mask_prev.shape[0] == 0 or same_values(mask, mask_prev) or it >= max_iter // 2
         if norm <= rtol * scale and settled:
             return CONVERGED, it, ev, lu, piv, have_lu, norm, scale
         if have_last and norm > contraction * norm_prev:
             if not fresh:
-                u[:] = last_u
-                v[:] = last_v
-                a[:] = last_a
+                copy_into(u, last_u)
+                copy_into(v, last_v)
+                copy_into(a, last_a)
                 ev, res, norm = last_ev, last_res, norm_prev
                 mask = _mask(ev)
                 have_lu = False
             elif norm > norm_prev and step_length > min_step:
                 step_length *= 0.5
-                u[:] = last_u
-                v[:] = last_v
-                a[:] = last_a
+                copy_into(u, last_u)
+                copy_into(v, last_v)
+                copy_into(a, last_a)
                 _newton_correct(u, v, a, step_length * du, u0, v0, a0, h, beta, gamma, n,
                                 quasi_static)
                 continue
@@ -371,14 +399,15 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
                 return NON_FINITE, it, ev, lu, piv, have_lu, norm, scale
             if ev[1].shape[0] == 0:
                 ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
-                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk, True)
+                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
+                                     TANGENT)
             weight = 1.0 if quasi_static else 1.0 - alpha_f
             diag = np.zeros(n) if quasi_static else mass_coef * mass
             lu, piv, ok = factor(ev[1], weight, diag, kl, ku, reach)     # the band is spent
             if not ok:
                 band = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
                                        cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
-                                       True)[1]
+                                       TANGENT)[1]
                 lu, piv, ok = pivoted_factor(band, weight, diag, kl, ku)
             if not ok:
                 return SINGULAR, it, ev, lu, piv, False, norm, scale
@@ -387,9 +416,9 @@ def newton_solve(u, v, a, u0, v0, a0, f0, mass, h, quasi_static, alpha_m, alpha_
         else:
             fresh = False
         norm_prev = norm
-        last_u[:] = u
-        last_v[:] = v
-        last_a[:] = a
+        copy_into(last_u, u)
+        copy_into(last_v, v)
+        copy_into(last_a, a)
         last_ev, last_res = ev, res
         have_last = True
         du = solve(lu, kl, ku, reach, piv, -res)

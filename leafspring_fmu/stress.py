@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernel_cache import kernel
 from .design import Design
 from .geometry import Mesh
+from .jit import callee, kernel
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ def fibre_stresses(local, length, elem, end, A, W, side):
     return top, bottom, vm
 
 
-@kernel
+@callee
 def summarise(local, length, stations, gauges, out):
     """Largest von Mises stress (Pa), its leaf (1-based) and free-shape x (m) into
     out[0:3], the per-leaf maxima into out[3:3 + n_leaf] and the gauges' bending-fibre

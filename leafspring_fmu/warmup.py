@@ -36,7 +36,8 @@ class WarmupReport:
 
 def warm_kernels(design, fidelity: str = "beam", reduced_body=None) -> WarmupReport:
     """Run the FMU's path once on ``design`` (a Design, built-in name or .toml path):
-    a spring of each seat mounting option, loaded quasi-statically to 1 mm, dynamic and
+    a spring of each seat mounting option, preloaded to 1 mm as the FMU's initialization
+    does (``LeafSpring.preload``: the step kernel, not the rig loop), dynamic and
     quasi-static steps with and without the static stiffness in the step, the stiffness
     on request. ``reduced_body``: the modal fidelity's ``.npz``."""
     from .design import load_design
@@ -47,7 +48,7 @@ def warm_kernels(design, fidelity: str = "beam", reduced_body=None) -> WarmupRep
     with compile_lock(PACKAGE_DIR):
         for seat_x_prescribed in (False, True):
             spring = LeafSpring(design, fidelity=fidelity, seat_x_prescribed=seat_x_prescribed, **extra)
-            spring.quasi_static([0.0, WARMUP_DEFLECTION])
+            spring.preload(WARMUP_DEFLECTION)
             x = spring.x if seat_x_prescribed else None
             for quasi_static in (False, True):
                 spring.advance(WARMUP_STEP, WARMUP_DEFLECTION, x, quasi_static=quasi_static,

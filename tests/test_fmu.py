@@ -22,7 +22,6 @@ import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.cli import main
 from leafspring_fmu.design import design_path
-from leafspring_fmu.errors import ConvergenceError
 from leafspring_fmu.fmu.bundle import bundle_name
 
 H = 1e-3                  # communication step (s)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import pickle
 import re
 import struct
@@ -25,7 +24,7 @@ from fmpy import extract, read_model_description
 from leafspring_fmu import LeafSpring, __version__, build_fmu
 from leafspring_fmu.fmu import state_codec
 from leafspring_fmu.fmu.slave import LeafSpringSlave
-from leafspring_fmu.fmu.state_codec import FmuState, StateError, UnreadableState, decode, encode
+from leafspring_fmu.fmu.state_codec import FmuState, UnreadableState, decode, encode
 
 from test_fmu import BUNDLE, H, Instance, fmu, sine_path  # noqa: F401  (fmu: the module's FMU fixture)
 

@@ -16,11 +16,11 @@ import pytest
 from leafspring_fmu import kernel_cache
 
 KERNEL = '''
-from leafspring_fmu.kernel_cache import kernel
+from leafspring_fmu.kernel_cache import cached_njit
 from .helper import FACTOR
 
 
-@kernel
+@cached_njit()
 def scaled(x):
     return FACTOR * x
 '''

@@ -50,7 +50,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..kernel_cache import kernel
+from ..jit import kernel
 from .. import joints
 from ..assembly import BandedAssembler, DofMap
 from ..contact import node_to_segment

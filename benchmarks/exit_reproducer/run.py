@@ -45,7 +45,7 @@ def use_project_binary(unpacked: Path, identifier: str) -> None:
 
 
 def host_environment(binary: str) -> dict:
-    env = {"PATH": os.environ.get("PATH", "")}
+    env = {"PATH": "/usr/bin:/bin"}
     if binary == "pythonfmu":     # what docs/fmu.md asked of a non-Python host before
         env["LD_PRELOAD"] = os.path.join(sysconfig.get_config_var("LIBDIR"),
                                          sysconfig.get_config_var("INSTSONAME"))
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     parser.add_argument("--binary", choices=("pythonfmu", "leafspring"), default="pythonfmu")
     args = parser.parse_args(argv)
     report = {"binary": args.binary, "runs": args.runs, "cases": {}}
-    with tempfile.TemporaryDirectory(prefix="exit_reproducer_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="exit_") as tmp:
         folder = Path(tmp)
         host = folder / "host"
         subprocess.run(["gcc", "-o", str(host), str(HERE / "host.c"), "-ldl"], check=True)
@@ -69,19 +69,29 @@ def main(argv=None) -> int:
             guid, identifier = _guid_and_identifier(unpacked / "modelDescription.xml")
             if args.binary == "leafspring":
                 use_project_binary(unpacked, identifier)
-            command = [str(host), str(unpacked / "binaries" / "linux64" / f"{identifier}.so"),
-                       (unpacked / "resources").as_uri(), guid, "0", "1", "0.5", "3"]
+            # whether the corrupted heap is noticed depends on its layout, which depends on
+            # the lengths of the paths: the runs cycle through copies in folders whose
+            # names have 0 to 15 more characters
+            copies = [unpacked.with_name(unpacked.name + "_" + "x" * k) for k in range(16)]
+            for copy in copies:
+                shutil.copytree(unpacked, copy)
             statuses = collections.Counter()
-            stderr = ""
-            for _ in range(args.runs):
-                run = subprocess.run(command, env=host_environment(args.binary),
-                                     capture_output=True, text=True, timeout=120)
+            last_line = ""
+            for i in range(args.runs):
+                where = copies[i % len(copies)]
+                command = ["./host", str(Path(where.name, "binaries", "linux64", f"{identifier}.so")),
+                           (where / "resources").as_uri(), guid, "0", "1", "0.5", "3"]
+                # one pipe for both streams, as in a terminal: with separate pipes the
+                # heap is laid out differently and the corruption often goes unnoticed
+                run = subprocess.run(command, env=host_environment(args.binary), text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, timeout=120,
+                                     cwd=folder)
                 statuses[run.returncode] += 1
                 if run.returncode != 0:
-                    stderr = run.stderr.strip().splitlines()[-1:] or ""
+                    last_line = run.stdout.strip().splitlines()[-1:]
             report["cases"][name] = {"exit_statuses": dict(statuses),
                                      "non_zero": args.runs - statuses[0],
-                                     "last_stderr_line": stderr}
+                                     "last_output_line": last_line}
     print(json.dumps(report, indent=1))
     return 0
 

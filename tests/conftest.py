@@ -1,24 +1,14 @@
-"""Test-session settings.
-
-pythonfmu 0.7.0 has been seen, rarely, to corrupt the heap while a Python process that
-loaded its FMUs tears down the interpreter ("corrupted double-linked list" after all
-FMI calls have returned; docs/fmu.md). The results are complete by then, but the abort
-would turn a passed run into a failed one, so the session ends with ``os._exit`` and
-pytest's own exit status once pytest has written its report.
-"""
-import os
-import sys
-
-_exit_status = None
+"""Test-session fixtures."""
+import pytest
+from fmpy import extract, read_model_description
 
 
-def pytest_sessionfinish(session, exitstatus):
-    global _exit_status
-    _exit_status = int(exitstatus)
-
-
-def pytest_unconfigure(config):
-    if _exit_status is not None and not hasattr(config, "workerinput"):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_exit_status)
+@pytest.fixture(scope="session")
+def fmu(tmp_path_factory):
+    """The taper-4leaf FMU, built once for the session: (path, model description,
+    extracted folder). numba caches its kernels beside the package in the extracted
+    folder, so only the first process that runs it there compiles them."""
+    from leafspring_fmu import build_fmu
+    tmp = tmp_path_factory.mktemp("fmu")
+    path = build_fmu("taper-4leaf", tmp / "taper-4leaf.fmu")
+    return path, read_model_description(str(path)), extract(str(path), unzipdir=str(tmp / "x"))

@@ -58,14 +58,6 @@ def thicker_design(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    """The taper-4leaf FMU, built once: (path, model description, extracted folder)."""
-    tmp = tmp_path_factory.mktemp("fmu")
-    path = build_fmu("taper-4leaf", tmp / "taper-4leaf.fmu")
-    return path, read_model_description(str(path)), extract(str(path), unzipdir=str(tmp / "x"))
-
-
 class Instance:
     """An fmpy FMU2Slave instance that keeps the FMU's log messages in ``messages``."""
 
@@ -603,18 +595,15 @@ def test_bad_installed_deflection_is_retried_by_do_step(fmu):
 # ---------------------------------------------------------------- outside this interpreter
 
 def test_fmu_runs_from_its_own_resources_in_a_fresh_python(fmu, tmp_path):
-    # the unpacked FMU of the fixture: numba's cache there serves the C host test too; the
-    # first run compiles every kernel (about two minutes on a slow machine)
-    # os._exit: skip the interpreter's teardown, where pythonfmu 0.7.0 now and then
-    # corrupts the heap after all FMI calls have returned (docs/fmu.md)
+    # the unpacked FMU of the fixture: numba's cache there serves the C host and exit
+    # tests too; the first run compiles every kernel (about two minutes on a slow machine)
     script = textwrap.dedent(f"""
-        import os, sys
+        import sys
         from fmpy import simulate_fmu
         r = simulate_fmu({str(fmu[2])!r}, stop_time=0.002, output_interval=0.001,
                          start_values={{"z": 0.02}}, output=["Fz"])
         print(sys.modules["leafspring_fmu"].__file__)
         print(repr(float(r["Fz"][-1])), flush=True)
-        os._exit(0)
     """)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env,
@@ -657,6 +646,8 @@ def test_libcosim_drives_the_fmu(fmu, tmp_path):
     from libcosimpy.CosimSlave import CosimLocalSlave
     from pythonfmu import FmuBuilder
 
+    from leafspring_fmu.fmu.native_binary import with_native_binary
+
     log_output_level(CosimLogLevel.WARNING)
     script = tmp_path / f"zramp_{uuid.uuid4().hex[:8]}.py"
     script.write_text(SOURCE)
@@ -666,6 +657,7 @@ def test_libcosim_drives_the_fmu(fmu, tmp_path):
         while str(tmp_path) in sys.path:
             sys.path.remove(str(tmp_path))
         sys.modules.pop(script.stem, None)
+    with_native_binary(source)     # pythonfmu's own binary corrupts the heap at exit (docs/fmu.md)
     n = 30
     ex = libcosim.CosimExecution.from_step_size(int(H * 1e9))       # ns
     src = ex.add_local_slave(CosimLocalSlave(fmu_path=str(source), instance_name="source"))
@@ -723,25 +715,20 @@ def test_docs_python_example(tmp_path, monkeypatch, capsys):
 
 def test_docs_c_host_without_python_of_its_own(fmu, tmp_path):
     import shutil
-    import sysconfig
-    if shutil.which("gcc") is None or not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        pytest.skip("needs gcc and a shared libpython")
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
     (tmp_path / "host.c").write_text(docs_block("c"))
     subprocess.run(["gcc", "-o", str(tmp_path / "host"), str(tmp_path / "host.c"), "-ldl"], check=True)
     path, md, unzipdir = fmu
     vr = {v.name: v.valueReference for v in md.modelVariables}
     binary = Path(unzipdir) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    env = {"PATH": os.environ.get("PATH", ""),      # docs/fmu.md, "Non-Python hosts"
-           "LD_PRELOAD": os.path.join(sysconfig.get_config_var("LIBDIR"),
-                                      sysconfig.get_config_var("INSTSONAME")),
-           "PYTHONHOME": sys.base_prefix, "PYTHONPATH": sysconfig.get_paths()["purelib"]}
+    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/")}   # no Python variables
     run = subprocess.run([str(tmp_path / "host"), str(binary), Path(unzipdir, "resources").as_uri(),
                           md.guid, str(vr["z"]), str(vr["Fz"]), "0.02", "3"],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     lines = run.stdout.split()
     assert lines[-1:] == ["done"], run.stderr         # every FMI call returned fmi2OK
-    # 0, or SIGABRT from pythonfmu's interpreter finalization with numpy at exit (docs/fmu.md)
-    assert run.returncode in (0, -6), run.stderr
+    assert run.returncode == 0, run.stderr
     ref = LeafSpring("taper-4leaf")
     ref.quasi_static([0.0, 0.02])
     for _ in range(3):

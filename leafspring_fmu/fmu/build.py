@@ -27,6 +27,7 @@ from ..design import Design, design_path, load_design
 from ..errors import DesignError
 from .bundle import copy_runtime
 from .model_description import complete_model_description
+from .native_binary import PLATFORM_FOLDER, NativeLayerError, binary_files
 from .slave import DESIGN_FILE, REDUCED_BODY_FILE
 from .variables import fmu_variables
 
@@ -152,9 +153,23 @@ def _stage_reduced_body(design: Design, resolution: str, cache_dir, dest: Path) 
 
 
 def _rewrite(raw: Path, out: Path, variables) -> None:
-    """Copy the FMU archive ``raw`` to ``out`` with its modelDescription.xml completed."""
+    """Copy the FMU archive ``raw`` to ``out`` with its modelDescription.xml completed and
+    pythonfmu's binaries replaced by the project's FMI layer (``native_binary.py``)."""
     with zipfile.ZipFile(raw) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        pythonfmu_binary = f"binaries/{PLATFORM_FOLDER}/"
+        identifiers = {Path(n).stem for n in src.namelist() if n.startswith(pythonfmu_binary)}
+        if len(identifiers) != 1:
+            raise FmuBuildError(f"pythonfmu's FMU has binaries {sorted(identifiers)} in "
+                                f"{pythonfmu_binary}: expected one, named by the model identifier")
+        try:
+            native = binary_files(identifiers.pop())
+        except NativeLayerError as exc:
+            raise FmuBuildError(str(exc)) from exc
+        for name, data in native.items():
+            dst.writestr(name, data, zipfile.ZIP_DEFLATED)
         for item in src.infolist():
+            if item.filename.startswith("binaries/") or item.filename in native:
+                continue
             data = src.read(item)
             if item.filename == "modelDescription.xml":
                 try:

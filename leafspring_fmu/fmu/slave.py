@@ -3,8 +3,8 @@ model step, outputs out. No physics here.
 
 Rules of the facade (DESIGN.md §6, issue 3):
 
-- No Python exception reaches pythonfmu (it would turn it into fmi2Fatal and the host
-  would crash on its next call): bad input, a bad parameter or non-convergence is logged
+- No Python exception reaches the FMI layer (it would answer fmi2Error and the master
+  would stop): bad input, a bad parameter or non-convergence is logged
   through the FMI logger, naming the value and the allowed range, and ``do_step`` answers
   fmi2Discard with the instance in its last good state.
 - All mutable state is per instance; the design (and, modal fidelity, the reduced leaves)
@@ -18,7 +18,6 @@ import functools
 import hashlib
 import math
 import pickle
-import sys
 import traceback
 from pathlib import Path
 
@@ -36,12 +35,6 @@ REDUCED_BODY_FILE = "reduced_body.npz"    # in resources/ of a modal FMU: the Cr
 STATE_FORMAT = 2                # version of the pickled FMU state (2: outputs as one vector)
 MAX_READ_PLANS = 64             # value-reference lists of fmi2GetReal remembered per instance
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
-# pythonfmu 0.7.0's loader (findClass in its C++) executes the entry script again at every
-# fmi2Instantiate and then releases a reference to the script's module namespace that it
-# never took (Py_DECREF of the borrowed PyModule_GetDict): the namespace is freed and the
-# next instance of the FMU in the process fails or crashes. Every definition of the
-# script's subclass (at import and at each re-execution) holds one reference here.
-_NAMESPACES_RELEASED_BY_PYTHONFMU = []
 
 
 def _never_raise(fallback):
@@ -72,12 +65,6 @@ class LeafSpringSlave(Fmi2Slave):
     """
     model_identifier = "leafspring"
     fidelity = "beam"
-
-    def __init_subclass__(cls, **kwargs):
-        super().__init_subclass__(**kwargs)
-        script = sys.modules.get(cls.__module__)
-        if script is not None:
-            _NAMESPACES_RELEASED_BY_PYTHONFMU.append(vars(script))
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

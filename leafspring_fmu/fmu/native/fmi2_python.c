@@ -168,9 +168,25 @@ typedef struct {
 
 static void log_raw(const Instance *inst, fmi2Status status, const char *category, const char *text)
 {
-    if (inst && inst->callbacks.logger)
-        inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, status,
-                               category, "%s", text);   /* text is no format string */
+    if (!inst || !inst->callbacks.logger)
+        return;
+    /* FMI's message is a printf format: '%' doubled, so that a host which formats it
+     * cannot misread the text (one that prints it as is shows "%%"); no varargs, which
+     * Python callbacks (fmpy's) cannot read */
+    size_t n = 0;
+    for (const char *p = text; *p; p++)
+        n += *p == '%' ? 2 : 1;
+    char *escaped = malloc(n + 1), *out = escaped;
+    if (!escaped)
+        return;
+    for (const char *p = text; *p; p++) {
+        *out++ = *p;
+        if (*p == '%') *out++ = '%';
+    }
+    *out = '\0';
+    inst->callbacks.logger(inst->callbacks.componentEnvironment, inst->name, status, category,
+                           escaped);
+    free(escaped);
 }
 
 static void log_error(const Instance *inst, fmi2Status status, const char *format, ...)

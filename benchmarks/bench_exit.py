@@ -146,6 +146,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--vehicle-runs", type=int, default=50)
+    parser.add_argument("--libcosim-runs", type=int, default=None,
+                        help="default --runs; each run compiles numba's kernels (libcosim "
+                             "unpacks the FMU into a new folder)")
     parser.add_argument("--folder", type=Path, default=None,
                         help="where the FMU is built and unpacked (default: a new temporary folder)")
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
@@ -155,7 +158,8 @@ def main(argv=None) -> int:
         run_case("c_host", fmu, 1)           # compiles numba's kernels into the unpacked FMU
         report = {}
         for case in args.cases:
-            report[case] = run_case(case, fmu, args.vehicle_runs if case == "vehicle_demo" else args.runs)
+            runs = {"vehicle_demo": args.vehicle_runs, "libcosim": args.libcosim_runs}.get(case)
+            report[case] = run_case(case, fmu, args.runs if runs is None else runs)
             print(json.dumps({case: report[case]}), file=sys.stderr, flush=True)
     print(json.dumps(report, indent=1))
     return 0

@@ -12,7 +12,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from bench_exit import prepare, run_case  # noqa: E402
 
-RUNS = 5
+RUNS = {"libcosim": 1}   # libcosim unpacks the FMU anew each run: numba compiles each time
 
 
 @pytest.fixture(scope="module")
@@ -29,5 +29,5 @@ def exit_fmu(fmu, tmp_path_factory):
 def test_every_run_exits_with_status_zero(exit_fmu, case):
     if case == "libcosim":
         pytest.importorskip("libcosimpy", reason="libcosimpy (PyPI) not installed")
-    result = run_case(case, exit_fmu, RUNS)
+    result = run_case(case, exit_fmu, RUNS.get(case, 5))
     assert result["non_zero"] == 0, result

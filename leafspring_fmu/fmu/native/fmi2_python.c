@@ -196,7 +196,9 @@ static void log_error(const Instance *inst, fmi2Status status, const char *forma
     va_start(args, format);
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
-    log_raw(inst, status, status >= fmi2Error ? "logStatusError" : "logAll", text);
+    static const char *const categories[] = {"logAll", "logStatusWarning", "logStatusDiscard",
+                                             "logStatusError", "logStatusFatal", "logAll"};
+    log_raw(inst, status, categories[status <= fmi2Pending ? status : fmi2Error], text);
 }
 
 static int category_enabled(const Instance *inst, const char *category)

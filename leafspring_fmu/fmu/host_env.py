@@ -49,6 +49,9 @@ def problems_of(config: dict, requirements: list[str], wanted_version: str) -> l
         paths = value.split(os.pathsep) if key == "home" else [value]
         if not value or not all(Path(p).exists() for p in paths):
             problems.append(f"{key} = {value!r}: not found")
+    if config.get("libpython") and ".so" not in Path(config["libpython"]).name:
+        problems.append(f"libpython = {config['libpython']!r}: not a shared library "
+                        "(a Python built without --enable-shared)")
     if config.get("version") != wanted_version:
         problems.append(f"version = {config.get('version')!r}: the FMU's layer was built for "
                         f"Python {wanted_version}")

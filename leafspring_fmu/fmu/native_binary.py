@@ -15,7 +15,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import xml.etree.ElementTree as ET
 import zipfile
 from contextlib import redirect_stdout
@@ -58,10 +57,8 @@ def native_library() -> Path:
 
 
 def python_config() -> str:
-    """``python.cfg`` for the running Python."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        raise NativeLayerError(f"{sys.executable}: not a shared-library build of Python "
-                               "(Py_ENABLE_SHARED); the FMU needs a libpython to load in C hosts")
+    """``python.cfg`` for the running Python (of a Python without a shared libpython too:
+    Python hosts do not read it, and a C host then reports the missing library)."""
     out = io.StringIO()
     with redirect_stdout(out):
         exec(DESCRIBE_PYTHON, {})

@@ -65,7 +65,6 @@ typedef struct {
     X(PyThreadState *, PyEval_SaveThread, (void))                                        \
     X(void, Py_IncRef, (PyObject *))                                                     \
     X(void, Py_DecRef, (PyObject *))                                                     \
-    X(PyObject *, PyImport_ImportModule, (const char *))                                 \
     X(PyObject *, PyObject_GetAttrString, (PyObject *, const char *))                    \
     X(PyObject *, PyObject_CallFunctionObjArgs, (PyObject *, ...))                       \
     X(PyObject *, PyObject_Call, (PyObject *, PyObject *, PyObject *))                   \
@@ -98,7 +97,6 @@ typedef struct {
                                       PyCompilerFlags *))                                \
     X(void, PyConfig_InitPythonConfig, (PyConfig *))                                     \
     X(PyStatus, PyConfig_SetBytesString, (PyConfig *, wchar_t **, const char *))         \
-    X(PyStatus, PyConfig_Read, (PyConfig *))                                             \
     X(void, PyConfig_Clear, (PyConfig *))                                                \
     X(int, PyStatus_Exception, (PyStatus))                                               \
     X(PyStatus, Py_InitializeFromConfig, (const PyConfig *))

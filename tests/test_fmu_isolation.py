@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import leafspring_fmu
-from leafspring_fmu import LeafSpring, build_fmu
+from leafspring_fmu import LeafSpring
 from leafspring_fmu.fmu.bundle import bundle_name
 
 H = 1e-3
@@ -92,9 +92,9 @@ def reference_forces():
 
 
 @pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    """The taper-4leaf FMU, built (and so its kernels cached) once."""
-    return build_fmu("taper-4leaf", tmp_path_factory.mktemp("built") / "taper-4leaf.fmu")
+def fmu(fmu):
+    """The session's taper-4leaf FMU (its build filled the kernel cache): its path."""
+    return fmu[0]
 
 
 def test_a_new_unpack_folder_in_a_fresh_process_loads_every_kernel_from_the_cache(

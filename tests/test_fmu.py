@@ -16,6 +16,7 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 import leafspring_fmu
@@ -26,6 +27,7 @@ from leafspring_fmu.fmu.bundle import bundle_name
 
 H = 1e-3                  # communication step (s)
 DISCARD = 2               # fmi2Discard
+FMI2_ERROR = 3
 OUTPUTS = ["Fz", "Fx", "My", "front_eye.Fx", "front_eye.Fz", "rear_eye.Fx", "rear_eye.Fz",
            "shackle.travel", "stress.max", "stress.max_position", "stress.leaf[1]",
            "stress.leaf[4]", "gauge[1]", "gauge[3]", "energy.dissipated", "stiffness"]
@@ -369,7 +371,9 @@ def test_state_of_another_design_is_refused(fmu, tmp_path):
     a.initialize({"z": 0.02})
     b.initialize({"z": 0.03})
     before = a.get()
-    a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(b.fmu.serializeFMUstate(b.fmu.getFMUstate())))
+    with pytest.raises(FMICallException) as refused:
+        a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(b.fmu.serializeFMUstate(b.fmu.getFMUstate())))
+    assert refused.value.status == FMI2_ERROR
     assert a.get() == before
     assert any("not a state of this FMU" in m for _, m in a.messages)
     a.free()
@@ -478,7 +482,9 @@ def test_modal_state_round_trip_and_beam_state_refused(modal_fmu, fmu, no_reduct
     beam = Instance(fmu, "beam")                        # same design, other fidelity
     beam.initialize({"z": 0.03})
     before = a.get()
-    a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(beam.fmu.serializeFMUstate(beam.fmu.getFMUstate())))
+    with pytest.raises(FMICallException) as refused:
+        a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(beam.fmu.serializeFMUstate(beam.fmu.getFMUstate())))
+    assert refused.value.status == FMI2_ERROR
     assert a.get() == before
     assert any("not a state of this FMU" in m for _, m in a.messages)
     for inst in (a, b, beam):

@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 
 from leafspring_fmu import LeafSpring, __version__, build_fmu
 from leafspring_fmu.fmu import state_codec
 from leafspring_fmu.fmu.slave import LeafSpringSlave
 from leafspring_fmu.fmu.state_codec import FmuState, UnreadableState, decode, encode
 
-from test_fmu import BUNDLE, H, Instance, fmu, sine_path  # noqa: F401  (fmu: the module's FMU fixture)
+from test_fmu import BUNDLE, H, Instance, sine_path
 
 FMI2_ERROR = 3
 PROJECT = Path(__file__).parents[1]
@@ -53,14 +54,20 @@ def started(built, name, n_steps=5) -> Instance:
 
 
 def set_bytes(inst: Instance, blob: bytes) -> list[str]:
-    """deSerialize ``blob`` and setFMUstate it into ``inst`` (both must answer fmi2OK:
-    pythonfmu 0.7.0 cannot answer otherwise, docs/fmu.md); the fmi2Error messages."""
+    """deSerialize ``blob`` (fmi2OK: what it gives is refused when set) and setFMUstate it
+    into ``inst``: fmi2Error with the reason logged, or fmi2OK and nothing logged; the
+    fmi2Error messages."""
     before = len(inst.messages)
     state = inst.fmu.deSerializeFMUstate(blob)
-    inst.fmu.setFMUstate(state)
+    try:
+        inst.fmu.setFMUstate(state)
+        status = 0
+    except FMICallException as exc:
+        status = exc.status
     inst.fmu.freeFMUstate(state)
     new = inst.messages[before:]
-    assert all(status == FMI2_ERROR for status, _ in new), new
+    assert all(s == FMI2_ERROR for s, _ in new), new
+    assert status == (FMI2_ERROR if new else 0), (status, new)
     return [m for _, m in new]
 
 
@@ -202,9 +209,9 @@ def test_state_restores_bit_identically_in_another_process(fmu, tmp_path):
         assert a.step({"z": Z[k]}) == 0
         expected.append(a.get(["Fz", "stress.max", "rear_eye.Fx", "energy.dissipated"]))
     a.free()
-    # the FMU's kernels come from the kernel cache its build filled; os._exit: docs/fmu.md
+    # the FMU's kernels come from the kernel cache its build filled
     script = textwrap.dedent(f"""
-        import json, os, sys
+        import json, sys
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from test_fmu import Instance
         from fmpy import read_model_description
@@ -216,7 +223,6 @@ def test_state_restores_bit_identically_in_another_process(fmu, tmp_path):
             assert inst.step({{"z": z}}, {H!r}) == 0, inst.messages
             print(json.dumps(inst.get(["Fz", "stress.max", "rear_eye.Fx", "energy.dissipated"])))
         print("problems", [m for m in inst.messages if m[0] != 0], flush=True)   # 0: fmi2OK
-        os._exit(0)
     """)
     assert Path(fmu[2], "resources", BUNDLE, "fmu", "state_codec.py").is_file()   # bundled
     run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,

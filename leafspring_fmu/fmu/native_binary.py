@@ -10,14 +10,12 @@ packages the FMU and only its ``binaries/`` are replaced.
 from __future__ import annotations
 
 import importlib.machinery
-import io
 import os
 import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
-from contextlib import redirect_stdout
 from pathlib import Path
 
 NATIVE_DIR = Path(__file__).parent / "native"
@@ -59,10 +57,10 @@ def native_library() -> Path:
 def python_config() -> str:
     """``python.cfg`` for the running Python (of a Python without a shared libpython too:
     Python hosts do not read it, and a C host then reports the missing library)."""
-    out = io.StringIO()
-    with redirect_stdout(out):
-        exec(DESCRIBE_PYTHON, {})
-    return out.getvalue()
+    run = subprocess.run([sys.executable, "-I", "-c", DESCRIBE_PYTHON], capture_output=True, text=True)
+    if run.returncode != 0:
+        raise NativeLayerError(f"{sys.executable}: could not describe itself ({run.stderr.strip()[-200:]})")
+    return run.stdout
 
 
 def parse_python_config(text: str) -> dict:

@@ -399,12 +399,16 @@ class LeafSpringSlave(Fmi2Slave):
             arrays.update((MODEL + name, a) for name, a in self._spring.state_arrays().items())
         return FmuState(self._design_digest, arrays)
 
-    @_never_raise(_nothing)
-    def _set_fmu_state(self, state):
+    @_never_raise(lambda state: False)
+    def _set_fmu_state(self, state) -> bool:
+        """Take ``state``; False (fmi2SetFMUstate answers fmi2Error), logged, for a state
+        that is refused: the instance keeps its own."""
         try:
             self._restore(state)
         except StateError as exc:
             self.log(f"setFMUstate refused, the instance keeps its state: {exc}", Fmi2Status.error)
+            return False
+        return True
 
     def _restore(self, state) -> None:
         """Take ``state`` or raise StateError, changing nothing."""

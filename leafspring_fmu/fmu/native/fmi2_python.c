@@ -1125,8 +1125,16 @@ FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
         return fmi2Error;
     }
     ENTER(inst, "fmi2SetFMUstate");
-    py.Py_IncRef(state);   /* call_method consumes its argument; the host keeps the state */
-    LEAVE(inst, call_method(inst, "_set_fmu_state", state, NULL));
+    /* the slave answers False for a state it refuses (and has logged why): fmi2Error;
+       None (pythonfmu's Fmi2Slave) or True: taken */
+    PyObject *bound = py.PyObject_GetAttrString(inst->slave, "_set_fmu_state");
+    PyObject *r = bound ? py.PyObject_CallFunctionObjArgs(bound, (PyObject *)state, NULL) : NULL;
+    if (bound) py.Py_DecRef(bound);
+    if (!r)
+        LEAVE(inst, python_failed(inst, "_set_fmu_state"));
+    int refused = r != none_object && py.PyObject_IsTrue(r) == 0;
+    py.Py_DecRef(r);
+    LEAVE(inst, refused ? fmi2Error : fmi2OK);
 }
 
 FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)

@@ -7,8 +7,8 @@ type signature. Prints JSON.
 The model path is the FMU's (``fmu/slave.py``): ``LeafSpring`` of the design, loaded
 quasi-statically from the free shape to z = 50.03 mm (``preload``), the initial outputs
 read (as a master does), then one 1 ms ``advance`` with the static stiffness. It runs in
-a child process with ``NUMBA_CACHE_DIR`` set to a new empty folder (or ``--cache-dir``: a
-second run with the same folder measures a warm start).
+a child process with the kernel cache (``LEAFSPRING_FMU_CACHE_DIR``) in a new empty folder
+(or ``--cache-dir``: a second run with the same folder measures a warm start).
 
 Per kernel, from numba's ``numba:compile`` events: ``inclusive_s`` is the time of its
 compilations including the kernels it calls that were compiled during them,
@@ -31,6 +31,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+from leafspring_fmu.kernel_cache import CACHE_DIR_VARIABLE
 
 PRELOAD = 0.05003   # m: the FMU's input z
 STEP = 1e-3         # s
@@ -135,7 +137,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as empty:
         cache = args.cache_dir or empty
         warm = bool(args.cache_dir) and any(os.scandir(cache))
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env = {**os.environ, CACHE_DIR_VARIABLE: cache}
         spawned = time.time()
         out = subprocess.run([sys.executable, __file__, "--child", "--design", args.design,
                               "--spawned", repr(spawned)], env=env, check=True,

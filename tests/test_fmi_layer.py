@@ -3,8 +3,6 @@ pythonfmu slave of every variable type, in this process through fmpy: pythonfmu'
 Python-side contract, errors as fmi2Error with the traceback logged, several instances."""
 from __future__ import annotations
 
-import sys
-import uuid
 
 import pytest
 from fmpy import extract, read_model_description
@@ -12,7 +10,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
 
-from leafspring_fmu.fmu.native_binary import with_native_binary
+from bare_fmu import build_bare_fmu
 
 SOURCE = '''
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Integer, Real, String
@@ -49,17 +47,8 @@ class Probe(Fmi2Slave):
 
 @pytest.fixture(scope="module")
 def probe(tmp_path_factory):
-    from pythonfmu import FmuBuilder
     tmp = tmp_path_factory.mktemp("probe")
-    script = tmp / f"probe_{uuid.uuid4().hex[:8]}.py"
-    script.write_text(SOURCE)
-    try:
-        path = FmuBuilder.build_FMU(script, dest=tmp / "probe.fmu")
-    finally:       # pythonfmu leaves the script's folder on sys.path and its module loaded
-        while str(tmp) in sys.path:
-            sys.path.remove(str(tmp))
-        sys.modules.pop(script.stem, None)
-    with_native_binary(path)
+    path = build_bare_fmu(SOURCE, tmp, "probe")
     md = read_model_description(str(path))
     return md, extract(str(path), unzipdir=str(tmp / "x"))
 

@@ -7,7 +7,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import uuid
 import zipfile
 from pathlib import Path
 
@@ -662,20 +661,10 @@ def test_libcosim_drives_the_fmu(fmu, tmp_path):
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
-    from pythonfmu import FmuBuilder
-
-    from leafspring_fmu.fmu.native_binary import with_native_binary
+    from bare_fmu import build_bare_fmu
 
     log_output_level(CosimLogLevel.WARNING)
-    script = tmp_path / f"zramp_{uuid.uuid4().hex[:8]}.py"
-    script.write_text(SOURCE)
-    try:
-        source = FmuBuilder.build_FMU(script, dest=tmp_path / "zramp.fmu")
-    finally:       # pythonfmu leaves the script's folder on sys.path and its module loaded
-        while str(tmp_path) in sys.path:
-            sys.path.remove(str(tmp_path))
-        sys.modules.pop(script.stem, None)
-    with_native_binary(source)     # pythonfmu's own binary corrupts the heap at exit (docs/fmu.md)
+    source = build_bare_fmu(SOURCE, tmp_path, "zramp")
     n = 30
     ex = libcosim.CosimExecution.from_step_size(int(H * 1e9))       # ns
     src = ex.add_local_slave(CosimLocalSlave(fmu_path=str(source), instance_name="source"))

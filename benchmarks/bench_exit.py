@@ -13,8 +13,8 @@ Cases, each a fresh process with no PYTHONPATH and no Python variables set:
 - ``libcosim``: libcosimpy (libcosim's C++ engine) drives two instances.
 - ``vehicle_demo``: ``python -m vehicle_demo`` with its defaults (``--vehicle-runs`` times).
 
-The FMU is built and unpacked once into ``--folder`` (numba's cache lives beside the
-package there, so only the first run compiles the kernels).
+The FMU is built (which fills the kernel cache: no run compiles its kernels) and
+unpacked once into ``--folder``.
 """
 from __future__ import annotations
 

@@ -147,8 +147,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--vehicle-runs", type=int, default=50)
     parser.add_argument("--libcosim-runs", type=int, default=None,
-                        help="default --runs; each run compiles numba's kernels (libcosim "
-                             "unpacks the FMU into a new folder)")
+                        help="default --runs (libcosim unpacks the FMU into a new folder at "
+                             "every run; its kernels come from the cache)")
     parser.add_argument("--folder", type=Path, default=None,
                         help="where the FMU is built and unpacked (default: a new temporary folder)")
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))

@@ -31,7 +31,7 @@ simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=1e-3, start_values={"z
 '''
 
 SLAVE = '''
-import json, sys, time
+import json, sys, time, zipfile
 from collections import defaultdict
 from numba.core import event
 from fmpy import read_model_description
@@ -52,6 +52,8 @@ class CompileTimes(event.Listener):
 
 event.register("numba:compile", CompileTimes())
 fmu, folder = sys.argv[1], sys.argv[2]
+t_start = time.perf_counter()
+zipfile.ZipFile(fmu).extractall(folder)   # a new folder: unpacked as a tool unpacks it
 md = read_model_description(fmu)
 vr = {v.name: v.valueReference for v in md.modelVariables}
 t0 = time.perf_counter()

@@ -51,7 +51,9 @@ def native_library() -> Path:
         if candidate.is_file():
             return candidate
     raise NativeLayerError(f"{NATIVE_DIR}: no compiled fmi2_python library; reinstall the package "
-                           "(`pip install .` or `pip install -e .` compiles it with gcc)")
+                           "(`pip install .` or `pip install -e .` compiles it with gcc; in a source "
+                           "checkout, `pip install .` compiles it into site-packages only: install "
+                           "with -e, or run from outside the checkout)")
 
 
 def python_config() -> str:

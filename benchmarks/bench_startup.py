@@ -46,8 +46,8 @@ class CompileTimes(event.Listener):
 
     def on_end(self, ev):
         d = ev.data["dispatcher"]
-        compile_s[f"{d.py_func.__module__.split('.', 1)[-1]}.{d.py_func.__qualname__}"] += (
-            time.perf_counter() - self.start.pop(id(d)))
+        module = (getattr(d.py_func, "__module__", None) or "numba").split(".", 1)[-1]
+        compile_s[f"{module}.{d.py_func.__qualname__}"] += time.perf_counter() - self.start.pop(id(d))
 
 
 event.register("numba:compile", CompileTimes())
@@ -59,7 +59,7 @@ vr = {v.name: v.valueReference for v in md.modelVariables}
 t0 = time.perf_counter()
 slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="spring")
-slave.instantiate()
+slave.instantiate(loggingOn=True)        # fmpy prints the log: problems are seen
 slave.setupExperiment(startTime=0.0)
 slave.enterInitializationMode()
 slave.setReal([vr["z"]], [0.05003])

@@ -145,9 +145,9 @@ def cached_njit(**options):
         try:
             dispatcher._cache = KernelCache(py_func)
         except RuntimeError:           # no writable cache folder: compile in memory
-            _problem_once(f"the kernel cache folder {package_cache_dir(package_root(Path(py_func.__code__.co_filename).resolve()))} "
-                          f"is not writable; kernels are compiled in memory (set {CACHE_DIR_VARIABLE} "
-                          "to a writable folder to keep them)")
+            folder = package_cache_dir(package_root(Path(py_func.__code__.co_filename).resolve()))
+            _problem_once(f"the kernel cache folder {folder} is not writable; kernels are compiled "
+                          f"in memory (set {CACHE_DIR_VARIABLE} to a writable folder to keep them)")
         return dispatcher
     return decorate
 

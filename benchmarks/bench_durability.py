@@ -21,7 +21,7 @@ def _history(rng, n, smooth):
 
 
 def main() -> None:
-    from vehicle_demo import durability as D
+    from leafspring_fmu import durability as D
     from vehicle_demo.commands.durability import AxleRun, Case, analyse_case
     rng = np.random.default_rng(1)
     n = 60001

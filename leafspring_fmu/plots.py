@@ -1,9 +1,10 @@
-"""Rig figures as PNG files: load–deflection diagrams (paper Figs. 7, 8), the maximum
-dynamic stress bar chart (Fig. 10) and the stress along every leaf drawn on the spring's
-side view (Fig. 9).
+"""Figures of the spring as PNG files: load–deflection diagrams (paper Figs. 7, 8), the
+maximum dynamic stress bar chart (Fig. 10), the stress along every leaf drawn on the
+spring's side view (Fig. 9), and the durability figures of a load history (rainflow
+histogram, range-mean matrix, damage by range and by road segment).
 
-Inputs are SI (m, N, Pa); axes are labelled in mm, N, MPa. matplotlib (the ``plot``
-extra) is imported inside each function, so the library works without it.
+Inputs are SI (m, N, Pa) unless a ``unit`` is passed; axes are labelled in mm, N, MPa.
+matplotlib (the ``plot`` extra) is imported when a figure is made (``figures.py``).
 """
 from __future__ import annotations
 
@@ -11,22 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .figures import new_figure, save_figure
+
 MM = 1e-3
 MPA = 1e6
-
-
-def _figure(width: float = 7.0, height: float = 5.0):
-    try:
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise ImportError("figures need matplotlib: pip install 'leafspring-fmu[plot]'") from None
-    return Figure(figsize=(width, height), layout="constrained")
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    return path
 
 
 def load_deflection(path, curves, title: str, metrics=None, anchors=(),
@@ -37,7 +26,7 @@ def load_deflection(path, curves, title: str, metrics=None, anchors=(),
     ``rig.LoopMetrics`` whose diagonal B–E is drawn (with its rate if ``label_rates``);
     anchors: (label, z m, F N) points.
     """
-    fig = _figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     for label, z, F in curves:
         ax.plot(np.asarray(z) / MM, np.asarray(F), lw=1.4, label=label)
@@ -57,7 +46,7 @@ def load_deflection(path, curves, title: str, metrics=None, anchors=(),
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def loops_overview(path, loops, title: str) -> Path:
@@ -72,7 +61,7 @@ def stress_bars(path, cases, title: str) -> Path:
     amplitudes = sorted({c.amplitude for c in cases})
     frequencies = sorted({c.frequency for c in cases})
     peak = {(c.amplitude, c.frequency): c.max_von_mises for c in cases}
-    fig = _figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     width = 0.8 / len(frequencies)
     x = np.arange(len(amplitudes))
@@ -88,7 +77,7 @@ def stress_bars(path, cases, title: str) -> Path:
     ax.legend(title="frequency", fontsize=8)
     top = np.nanmax([c.max_von_mises for c in cases]) / MPA
     ax.set_ylim(0.0, 1.15 * top)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def stress_side_view(path, leaves, title: str, exaggeration: float = 2.0,
@@ -104,7 +93,7 @@ def stress_side_view(path, leaves, title: str, exaggeration: float = 2.0,
     """
     from matplotlib.collections import PolyCollection
 
-    fig = _figure(11.0, 4.2)
+    fig = new_figure(11.0, 4.2)
     ax = fig.add_subplot()
     vmax = max(max(np.max(lf["top"]), np.max(lf["bottom"])) for lf in leaves) / MPA
     quads, values = [], []
@@ -140,4 +129,54 @@ def stress_side_view(path, leaves, title: str, exaggeration: float = 2.0,
     ax.set_ylabel(f"z (mm, ×{exaggeration:g})")
     ax.set_title(title)
     ax.grid(True, alpha=0.2)
-    return _save(fig, path)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- durability
+
+def plot_rainflow_histogram(path: str | Path, ranges, counts, unit: str, title: str) -> Path:
+    """Bar chart of cycle counts (log scale) over range bins; ``ranges`` are bin edges."""
+    edges = np.asarray(ranges)
+    fig = new_figure(6.4, 4.0, layout="tight")
+    ax = fig.subplots()
+    ax.bar(edges[:-1], counts, width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
+    ax.set_yscale("log")
+    ax.set_xlabel(f"range [{unit}]")
+    ax.set_ylabel("cycles")
+    ax.set_title(title)
+    return save_figure(fig, path, dpi=110)
+
+
+def plot_range_mean(path: str | Path, matrix, range_edges, mean_edges, unit: str, title: str) -> Path:
+    """Range-mean matrix (counts, log colour scale; empty bins blank)."""
+    from matplotlib.colors import LogNorm
+    m = np.ma.masked_less_equal(np.asarray(matrix, dtype=float), 0.0)
+    fig = new_figure(6.4, 4.8, layout="tight")
+    ax = fig.subplots()
+    if m.count():
+        mesh = ax.pcolormesh(mean_edges, range_edges, m, norm=LogNorm(vmin=m.min(), vmax=m.max()))
+        fig.colorbar(mesh, ax=ax, label="cycles")
+    ax.set_xlabel(f"mean [{unit}]")
+    ax.set_ylabel(f"range [{unit}]")
+    ax.set_title(title)
+    return save_figure(fig, path, dpi=110)
+
+
+def plot_damage(path: str | Path, range_edges, damage_per_bin, segment_starts_m,
+                segment_damage, unit: str, title: str) -> Path:
+    """Damage contributions: per range bin (left) and per road segment (right)."""
+    edges = np.asarray(range_edges)
+    fig = new_figure(10.0, 4.0, layout="tight")
+    a1, a2 = fig.subplots(1, 2)
+    a1.bar(edges[:-1], damage_per_bin, width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
+    a1.set_xlabel(f"range [{unit}]")
+    a1.set_ylabel("Miner damage")
+    a1.set_title("by cycle range")
+    starts = np.asarray(segment_starts_m, dtype=float)
+    widths = np.diff(np.r_[starts, 2 * starts[-1] - starts[-2]]) if starts.size > 1 else [1.0]
+    a2.bar(starts, segment_damage, width=widths, align="edge", edgecolor="k", lw=0.3)
+    a2.set_xlabel("road position at segment start [m]")
+    a2.set_ylabel("Miner damage")
+    a2.set_title("by road segment")
+    fig.suptitle(title)
+    return save_figure(fig, path, dpi=110)

@@ -21,6 +21,8 @@ from typing import Optional
 
 import numpy as np
 
+from . import durability, export
+
 MM = 1e-3
 MPA = 1e6
 
@@ -143,22 +145,10 @@ def loop_metrics(z, F, fraction: float = 0.5) -> LoopMetrics:
         z_B=float(z[b]), F_B=float(F[b]), z_E=float(z[e]), F_E=float(F[e]))
 
 
-def reversals(z) -> np.ndarray:
-    """Indices where the deflection ``z`` (n,) turns, plus the first and last sample."""
-    z = np.asarray(z, dtype=float)
-    dz = np.diff(z)
-    moving = np.flatnonzero(dz != 0.0)
-    if moving.size == 0:
-        return np.array([0, z.size - 1])
-    s = np.sign(dz[moving])
-    turns = moving[1:][s[1:] != s[:-1]]                # first step of each new direction
-    return np.unique(np.concatenate(([0], turns, [z.size - 1])))
-
-
 def last_cycle(z) -> slice:
     """Slice of the last full cycle of a record ``z`` (n,): its last three reversals
     (e.g. trough → crest → trough)."""
-    r = reversals(z)
+    r = durability.reversals(z)
     if r.size < 3:
         raise ValueError(f"record has {r.size - 1} half cycle(s): a full cycle needs 2")
     return slice(int(r[-3]), int(r[-1]) + 1)
@@ -360,7 +350,6 @@ def write_channels(result, stem) -> list:
     stresses, seat and eye forces, deflection; as ``vehicle_demo durability`` writes them)
     as ``{stem}_channels.csv`` (report units in the header) and ``{stem}.rsp`` (RPC III).
     The run must be uniformly sampled in time (rig paths with equal increments are)."""
-    from vehicle_demo import durability, export       # same distribution, imported on demand
     channels = durability.channels_from_result(result)
     stem = str(stem)
     return [export.write_channels_csv(stem + "_channels.csv", channels),

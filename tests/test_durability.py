@@ -12,8 +12,8 @@ from datetime import datetime
 import numpy as np
 import pytest
 
-from vehicle_demo import durability as D
-from vehicle_demo import export as E
+from leafspring_fmu import durability as D
+from leafspring_fmu import export as E
 
 MPA = 1e6
 ASTM = [-2, 1, -3, 5, -1, 3, -4, 4, -2]          # ASTM E1049-85 Fig. 6 history
@@ -295,7 +295,7 @@ def test_interrupted_export_leaves_no_partial_file(tmp_path):
 def test_killed_export_never_shows_a_partial_file_under_its_name(tmp_path):
     # A process killed (SIGKILL) while writing cannot clean up: only a hidden .part file
     # may remain, never the target name.
-    code = ("import sys, os, signal; from vehicle_demo import export as E\n"
+    code = ("import sys, os, signal; from leafspring_fmu import export as E\n"
             "with E.atomic_open(sys.argv[1]) as f:\n"
             "    f.write('half a file'); f.flush(); os.kill(os.getpid(), signal.SIGKILL)\n")
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "summary.json")])

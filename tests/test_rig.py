@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from leafspring_fmu import rig
+from leafspring_fmu import durability, rig
 
 
 def parallelogram(k_s, h, a, k_t, z0=0.0, F0=0.0, n=400):
@@ -98,7 +98,7 @@ def test_last_cycle_of_a_loop_path_is_trough_crest_trough():
 
 def test_reversals_skip_dwells_at_the_turning_points():
     z = np.array([0, 1, 2, 2, 1, 0, 0, 1, 2], dtype=float)
-    assert list(rig.reversals(z)) == [0, 3, 6, 8]
+    assert list(durability.reversals(z)) == [0, 3, 6, 8]
     assert list(z[rig.last_cycle(z)]) == [2, 1, 0, 0, 1, 2]
 
 
@@ -341,7 +341,6 @@ def test_rig_and_stress_export_durability_channels(tmp_path):
     every channel."""
     import csv
     from leafspring_fmu.cli import main
-    from vehicle_demo import durability
     assert main(["rig", "taper-4leaf", "--path-mm", "0,20,0", "--increment-mm", "2",
                  "--out", str(tmp_path), "--channels"]) == 0
     rows = list(csv.DictReader(open(tmp_path / "path_channels.csv")))

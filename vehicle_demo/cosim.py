@@ -18,6 +18,7 @@ axle load, found by a secant iteration on fresh FMU instances.
 """
 from __future__ import annotations
 
+import functools
 import shutil
 import tempfile
 import time
@@ -178,23 +179,27 @@ def _callbacks(messages: list):
     return cb
 
 
-_STATIC_CACHE: dict = {}    # (FMU file, its mtime, force, parameters) -> (z, Fz)
-
-
 def static_deflection(fmu_path, force: float, parameters: Optional[dict] = None,
                       z_guess: float = 0.05, rtol: float = 1e-4, max_iter: int = 8
                       ) -> tuple[float, float]:
     """Installed deflection (m) at which one FMU spring carries ``force`` (N).
 
     Secant iteration on fresh instances, each initialised quasi-statically from the free
-    shape along the loading path (as the FMU does). Returns ``(z, Fz(z))``; remembered
-    per FMU file, force and parameters for the rest of the process.
+    shape along the loading path (as the FMU does). Returns ``(z, Fz(z))``.
     """
     path = Path(fmu_path).resolve()
-    key = (str(path), path.stat().st_mtime_ns, float(force), tuple(sorted((parameters or {}).items())))
-    if key not in _STATIC_CACHE:
-        _STATIC_CACHE[key] = _secant_static(path, force, parameters, z_guess, rtol, max_iter)
-    return _STATIC_CACHE[key]
+    return _remembered_static(str(path), path.stat().st_mtime_ns, float(force),
+                              tuple(sorted((parameters or {}).items())), z_guess, rtol, max_iter)
+
+
+@functools.lru_cache(maxsize=64)
+def _remembered_static(fmu_path: str, mtime_ns: int, force: float, parameters: tuple,
+                       z_guess: float, rtol: float, max_iter: int) -> tuple[float, float]:
+    """``_secant_static`` remembered for the process. The reason: one solution costs up
+    to ``max_iter`` FMU instantiations, and every case of a campaign with the same
+    spring and axle load needs the same one. The key holds the FMU file's modification
+    time, so a rebuilt FMU is solved again; the values are immutable tuples."""
+    return _secant_static(fmu_path, force, dict(parameters), z_guess, rtol, max_iter)
 
 
 def _secant_static(fmu_path, force, parameters, z_guess, rtol, max_iter):

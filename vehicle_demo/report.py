@@ -1,4 +1,4 @@
-"""Figures of the vehicle demo (matplotlib, Agg backend): PNG files, SI data shown in
+"""Figures of the vehicle demo (``leafspring_fmu.figures``): PNG files, SI data shown in
 engineering units (mm, kN, m/s²)."""
 from __future__ import annotations
 
@@ -6,25 +6,20 @@ from pathlib import Path
 
 import numpy as np
 
+from leafspring_fmu.figures import new_figure, save_figure
+
 from . import comfort
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def ride_figures(result, directory, stem: str = "ride", discard_s: float = 0.0) -> list[Path]:
     """Time histories, acceleration spectra and the spring loops of a :class:`CosimResult`."""
-    plt = _plt()
     directory = Path(directory)
     v = result.vehicle
     t = v["time_s"]
     paths = []
 
-    fig, axs = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    fig = new_figure(10, 10, layout="tight")
+    axs = fig.subplots(4, 1, sharex=True)
     axs[0].plot(t, v["a_seat_m_s2"], lw=0.6, label="seat")
     axs[0].plot(t, v["a_floor_m_s2"], lw=0.6, alpha=0.7, label="cab floor")
     axs[0].set_ylabel("vertical accel. (m/s²)")
@@ -42,10 +37,10 @@ def ride_figures(result, directory, stem: str = "ride", discard_s: float = 0.0) 
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(f"{result.model.name}, {result.speed_m_s * 3.6:.0f} km/h")
-    fig.tight_layout()
-    paths.append(_save(fig, directory / f"{stem}_time.png"))
+    paths.append(save_figure(fig, directory / f"{stem}_time.png"))
 
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig = new_figure(8, 5, layout="tight")
+    ax = fig.subplots()
     i0 = int(round(discard_s * result.fs))
     channels = [("seat", "a_seat_m_s2", "Wk"), ("cab floor", "a_floor_m_s2", "Wk")]
     if result.model.has_pitch:
@@ -64,25 +59,25 @@ def ride_figures(result, directory, stem: str = "ride", discard_s: float = 0.0) 
     ax.set_ylabel("PSD ((m/s²)²/Hz)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    paths.append(_save(fig, directory / f"{stem}_spectra.png"))
+    paths.append(save_figure(fig, directory / f"{stem}_spectra.png"))
 
-    fig, axs = plt.subplots(1, len(result.springs), figsize=(5 * len(result.springs), 4.5))
+    fig = new_figure(5 * len(result.springs), 4.5, layout="tight")
+    axs = fig.subplots(1, len(result.springs))
     for ax, (name, s) in zip(np.atleast_1d(axs), result.springs.items()):
         ax.plot(s["z"][i0:] * 1e3, s["Fz"][i0:] / 1e3, lw=0.5)
         ax.set_xlabel("deflection z (mm)")
         ax.set_ylabel("Fz per spring (kN)")
         ax.set_title(f"{name} spring in the vehicle")
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    paths.append(_save(fig, directory / f"{stem}_spring_loops.png"))
+    paths.append(save_figure(fig, directory / f"{stem}_spring_loops.png"))
     return paths
 
 
 def road_figure(road, road_class: str, path) -> Path:
     """Profile and its Welch PSD against the ISO 8608 class line."""
     from .roads import N_MAX, estimate_psd, iso8608_psd
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7))
+    fig = new_figure(9, 7, layout="tight")
+    a1, a2 = fig.subplots(2, 1)
     a1.plot(road.x, road.z * 1e3, lw=0.5)
     a1.set_xlabel("x (m)")
     a1.set_ylabel("z (mm)")
@@ -95,15 +90,14 @@ def road_figure(road, road_class: str, path) -> Path:
     a2.set_ylabel("Gd (m³)")
     a2.grid(alpha=0.3, which="both")
     a2.legend()
-    fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def compare_figure(rows: list[dict], path) -> Path:
     """a_w at the seat vs road class and vs speed; each spring's dynamic rate vs road class."""
-    plt = _plt()
     springs = list(dict.fromkeys(r["spring"] for r in rows))
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig = new_figure(15, 4.5, layout="tight")
+    axs = fig.subplots(1, 3)
     for s in springs:
         mine = [r for r in rows if r["spring"] == s]
         by_class = sorted({(r["road_class"], r["a_w_seat_m_s2"]) for r in mine
@@ -133,14 +127,4 @@ def compare_figure(rows: list[dict], path) -> Path:
     for ax, loc in zip(axs, ("lower right", "lower right", "upper right")):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc=loc)
-    fig.tight_layout()
-    return _save(fig, path)
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

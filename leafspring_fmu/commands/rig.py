@@ -63,7 +63,7 @@ def force_at(z, F, z_query: float, branch: str = "loading") -> float:
     """Force (N) at deflection ``z_query`` (m) on the first loading (or unloading) run
     of a record z, F (n,), linearly interpolated; nan if that run does not reach it."""
     z, F = np.asarray(z), np.asarray(F)
-    from ..rig import reversals
+    from ..durability import reversals
     r = reversals(z)
     for a, b in zip(r[:-1], r[1:]):
         up = z[b] > z[a]
@@ -159,7 +159,7 @@ def _problems(args, design) -> list[str]:
 
 
 def execute(args) -> int:
-    from .. import rig
+    from .. import durability, rig
     from ..design import load_design
 
     design = load_design(args.design)
@@ -179,7 +179,7 @@ def execute(args) -> int:
                               + ",".join(f"{p / MM:g}" for p in path) + " mm")
         top = max(path) / MM
         print(path_table(result, [round(top * k / 6, 2) for k in range(7)]))
-        if len(path) >= 3 and rig.reversals(result.z).size >= 3:
+        if len(path) >= 3 and durability.reversals(result.z).size >= 3:
             cycle = rig.last_cycle(result.z)
             m = rig.loop_metrics(result.z[cycle], result.Fz[cycle])
             print(f"last cycle: loop area {m.loop_area:.2f} J, diagonal rate "

@@ -48,8 +48,8 @@ class Case:
     name: str = ""
 
     def __post_init__(self):
-        from vehicle_demo.durability import MEAN_CORRECTIONS
-        from vehicle_demo.export import RPC_DATA_TYPES
+        from leafspring_fmu.durability import MEAN_CORRECTIONS
+        from leafspring_fmu.export import RPC_DATA_TYPES
         problems = []
         if self.road_class not in "ABCDEFGH" or len(self.road_class) != 1:
             problems.append(f"road_class = {self.road_class!r}: allowed A ... H")
@@ -97,8 +97,8 @@ def analyse_case(case: Case, time, axles: Sequence[AxleRun], out: Path,
     from tqdm import tqdm
 
     from leafspring_fmu import load_design
-    from vehicle_demo import durability as D
-    from vehicle_demo import export as E
+    from leafspring_fmu import durability as D
+    from leafspring_fmu import export as E
 
     out = Path(out)
     (out / "rainflow").mkdir(parents=True, exist_ok=True)
@@ -173,7 +173,7 @@ def _max_range(r) -> float:
 
 
 def _channel_summary(r) -> dict:
-    from vehicle_demo.export import report_unit
+    from leafspring_fmu.export import report_unit
     unit, f = report_unit(r.channel.unit)
     s = {"unit": unit, "cycles": float(r.cycles["count"].sum()),
          f"max_range_{unit}": _max_range(r) * f,
@@ -188,8 +188,8 @@ def _channel_summary(r) -> dict:
 
 def _write_rainflow_tables(folder: Path, r) -> None:
     """Cycles, range-mean and from-to matrices (long form) and level crossings."""
-    from vehicle_demo import durability as D
-    from vehicle_demo import export as E
+    from leafspring_fmu import durability as D
+    from leafspring_fmu import export as E
     unit, f = E.report_unit(r.channel.unit)
     x = r.channel.values * f
     c = r.cycles.copy()
@@ -228,22 +228,22 @@ def _edges(lo: float, hi: float) -> np.ndarray:
 
 
 def _write_figures(out: Path, r, seg_edges) -> None:
-    from vehicle_demo import durability as D
-    from vehicle_demo import export as E
+    from leafspring_fmu import durability as D
+    from leafspring_fmu import plots
     c = r.cycles
     name = r.channel.name
     r_edges = _edges(0.0, c["range"].max() / MPA if c.size else 1.0)
     counts = np.histogram(c["range"] / MPA, r_edges, weights=c["count"])[0]
-    E.plot_rainflow_histogram(out / f"{name}_rainflow.png", r_edges, counts, "MPa",
-                              f"{name}: rainflow ranges")
+    plots.plot_rainflow_histogram(out / f"{name}_rainflow.png", r_edges, counts, "MPa",
+                                  f"{name}: rainflow ranges")
     m_edges = _edges(*((c["mean"].min() / MPA, c["mean"].max() / MPA) if c.size else (0.0, 1.0)))
     cm = c.copy()
     cm["range"], cm["mean"] = c["range"] / MPA, c["mean"] / MPA
-    E.plot_range_mean(out / f"{name}_range_mean.png", D.range_mean_matrix(cm, r_edges, m_edges),
-                      r_edges, m_edges, "MPa", f"{name}: range-mean matrix")
+    plots.plot_range_mean(out / f"{name}_range_mean.png", D.range_mean_matrix(cm, r_edges, m_edges),
+                          r_edges, m_edges, "MPa", f"{name}: range-mean matrix")
     per_bin = np.histogram(c["range"] / MPA, r_edges, weights=r.cycle_damage)[0]
-    E.plot_damage(out / f"{name}_damage.png", r_edges, per_bin, seg_edges, r.segment_damage,
-                  "MPa", f"{name}: damage contributions (total {r.damage:.3g})")
+    plots.plot_damage(out / f"{name}_damage.png", r_edges, per_bin, seg_edges, r.segment_damage,
+                      "MPa", f"{name}: damage contributions (total {r.damage:.3g})")
 
 
 def simulate(case: Case, road=None, progress: bool = False):
@@ -308,7 +308,7 @@ def run_campaign(cases: Sequence[Case], out: str | Path, workers: Optional[int] 
 def write_campaign_summary(out: Path, cases: Sequence[Case], outcome: Mapping[str, object]) -> None:
     """``campaign_summary.json`` (every case's summary or error) and ``.csv`` (one row
     per case: its parameters, hot-spot damage and equivalent amplitude per axle)."""
-    from vehicle_demo import export as E
+    from leafspring_fmu import export as E
     rows, docs = [], []
     for case in cases:
         result = outcome.get(case.name)

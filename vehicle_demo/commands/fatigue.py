@@ -53,7 +53,7 @@ def read_column(path: Path, column: str) -> tuple[np.ndarray, np.ndarray]:
 
 def fatigue_summary(stress, sn, method: str, reference_cycles: float) -> dict:
     """Counts and damage of a stress history (Pa) as a JSON-ready dict in MPa."""
-    from vehicle_demo import durability as D
+    from leafspring_fmu import durability as D
     cycles = D.count_cycles(stress)
     damage = D.cycle_damage(cycles, sn, method)
     total = float(damage.sum())
@@ -76,7 +76,7 @@ def fatigue_summary(stress, sn, method: str, reference_cycles: float) -> dict:
 
 def execute(args: argparse.Namespace) -> int:
     from leafspring_fmu import DesignError, load_design
-    from vehicle_demo.durability import SNCurve, sample_interval
+    from leafspring_fmu.durability import SNCurve, sample_interval
     try:
         t, stress = read_column(args.file, args.column)
         sample_interval(t)

@@ -154,20 +154,27 @@ def sample_interval(t: np.ndarray, rtol: float = 1e-6) -> float:
 # --------------------------------------------------------------------------- counting
 
 def reversals(x) -> np.ndarray:
-    """Indices (m,) of the turning points of ``x`` (n,): first and last sample and every
-    sample where the slope changes sign; plateaus count once (their first sample)."""
+    """Indices (m,) of the turning points of ``x`` (n,), plus its first and last sample.
+
+    A turning point is the sample where the series leaves an extreme in the new
+    direction: at a dwell (repeated samples) on a crest or a trough, the dwell's last
+    sample; dwells between rising (or falling) runs are no turning points. A constant
+    series has one turning point, its first sample (no range to count). Loop metrics
+    and rainflow counting both use this one definition.
+    """
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size == 0:
         raise ValueError(f"series must be 1-D and non-empty, got shape {x.shape}")
     if not np.all(np.isfinite(x)):
         bad = int(np.flatnonzero(~np.isfinite(x))[0])
         raise ValueError(f"series has a non-finite value {x[bad]!r} at sample {bad}")
-    keep = np.flatnonzero(np.r_[True, np.diff(x) != 0])        # drop repeated samples
-    if keep.size < 3:
-        return keep
-    d = np.diff(x[keep])
-    turn = np.flatnonzero(d[:-1] * d[1:] < 0) + 1
-    return keep[np.r_[0, turn, keep.size - 1]]
+    dx = np.diff(x)
+    moving = np.flatnonzero(dx != 0.0)                 # steps that change the value
+    if moving.size == 0:
+        return np.array([0])
+    s = np.sign(dx[moving])
+    turns = moving[1:][s[1:] != s[:-1]]                # first step of each new direction
+    return np.unique(np.concatenate(([0], turns, [x.size - 1])))
 
 
 def count_cycles(x) -> np.ndarray:

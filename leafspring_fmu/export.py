@@ -1,4 +1,4 @@
-"""Durability files: channels as CSV and MTS RPC III (.rsp), tables, JSON, PNG figures.
+"""Durability files: channels as CSV and MTS RPC III (.rsp), tables, JSON.
 
 Every file is written atomically: into a temporary file beside the target, flushed and
 fsync'ed, then renamed over it with ``os.replace``. An interrupted export leaves the old
@@ -156,7 +156,7 @@ def rpc3_bytes(channels: Sequence[Channel], data_type: str = "SHORT_INTEGER",
               ("DELTA_T", f"{channels[0].dt:.6E}"), ("CHANNELS", str(len(channels))),
               ("DATE", f"{date.day:02d}-{_MONTHS[date.month - 1]}-{date.year} "
                        f"{date:%H:%M:%S}"),
-              ("OPERATION", "vehicle_demo.export"), ("DATA_TYPE", data_type),
+              ("OPERATION", "leafspring_fmu.export"), ("DATA_TYPE", data_type),
               ("PTS_PER_FRAME", str(pts_per_frame)), ("PTS_PER_GROUP", str(pts_per_group)),
               ("FRAMES", str(n_groups * frames_per_group)), ("HALF_FRAMES", "0"),
               ("REPEATS", "1"), ("BYPASS_FILTER", "0"), ("PARTITIONS", "1"),
@@ -215,66 +215,3 @@ def _check_same_sampling(channels: Sequence[Channel]) -> None:
             raise ValueError(f"channel {ch.name!r} has {ch.values.size} samples at {ch.dt:g} s, "
                              f"{first.name!r} has {first.values.size} at {first.dt:g} s: "
                              "all channels of a file must share one sampling")
-
-
-# --------------------------------------------------------------------------- figures
-# Figures use matplotlib's object API (no pyplot state), so that cases running in
-# threads of one process can draw at the same time.
-
-def _figure(**kwargs):
-    from matplotlib.figure import Figure
-    return Figure(**kwargs)
-
-
-def _save_figure(fig, path: str | Path) -> Path:
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    return Path(path)
-
-
-def plot_rainflow_histogram(path: str | Path, ranges, counts, unit: str, title: str) -> Path:
-    """Bar chart of cycle counts (log scale) over range bins; ``ranges`` are bin edges."""
-    edges = np.asarray(ranges)
-    fig = _figure(figsize=(6.4, 4.0), layout="tight")
-    ax = fig.subplots()
-    ax.bar(edges[:-1], counts, width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
-    ax.set_yscale("log")
-    ax.set_xlabel(f"range [{unit}]")
-    ax.set_ylabel("cycles")
-    ax.set_title(title)
-    return _save_figure(fig, path)
-
-
-def plot_range_mean(path: str | Path, matrix, range_edges, mean_edges, unit: str, title: str) -> Path:
-    """Range-mean matrix (counts, log colour scale; empty bins blank)."""
-    from matplotlib.colors import LogNorm
-    m = np.ma.masked_less_equal(np.asarray(matrix, dtype=float), 0.0)
-    fig = _figure(figsize=(6.4, 4.8), layout="tight")
-    ax = fig.subplots()
-    if m.count():
-        mesh = ax.pcolormesh(mean_edges, range_edges, m, norm=LogNorm(vmin=m.min(), vmax=m.max()))
-        fig.colorbar(mesh, ax=ax, label="cycles")
-    ax.set_xlabel(f"mean [{unit}]")
-    ax.set_ylabel(f"range [{unit}]")
-    ax.set_title(title)
-    return _save_figure(fig, path)
-
-
-def plot_damage(path: str | Path, range_edges, damage_per_bin, segment_starts_m,
-                segment_damage, unit: str, title: str) -> Path:
-    """Damage contributions: per range bin (left) and per road segment (right)."""
-    edges = np.asarray(range_edges)
-    fig = _figure(figsize=(10.0, 4.0), layout="tight")
-    a1, a2 = fig.subplots(1, 2)
-    a1.bar(edges[:-1], damage_per_bin, width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
-    a1.set_xlabel(f"range [{unit}]")
-    a1.set_ylabel("Miner damage")
-    a1.set_title("by cycle range")
-    starts = np.asarray(segment_starts_m, dtype=float)
-    widths = np.diff(np.r_[starts, 2 * starts[-1] - starts[-2]]) if starts.size > 1 else [1.0]
-    a2.bar(starts, segment_damage, width=widths, align="edge", edgecolor="k", lw=0.3)
-    a2.set_xlabel("road position at segment start [m]")
-    a2.set_ylabel("Miner damage")
-    a2.set_title("by road segment")
-    fig.suptitle(title)
-    return _save_figure(fig, path)

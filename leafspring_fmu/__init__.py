@@ -1,7 +1,7 @@
 """Flexible multi-body taper leaf spring: FE leaves, interleaf contact with stick/slip
 friction, eye and slider joints; packaged as an FMI 2.0 co-simulation FMU.
 
-Public API (DESIGN.md §5)::
+Public API (docs/specification.md §5)::
 
     from leafspring_fmu import load_design, LeafSpring, DesignError, ConvergenceError
 """

@@ -8,7 +8,7 @@ upward normal ν, the gap is g = (A − P)·ν (negative = penetration g_N = −
 position on the segment ξ = (P − A)·τ / L and the slip coordinate is the master
 material arc coordinate S = S_A + ξ·L0.
 
-Normal force (DESIGN.md §4.2): F_n = k·g_N^e + k_lin·g_N − c·step(g_N; 0, d)·ġ, ≥ 0.
+Normal force (docs/specification.md §4.2): F_n = k·g_N^e + k_lin·g_N − c·step(g_N; 0, d)·ġ, ≥ 0.
 Generalised internal force f = −F_n·∂g/∂y + f_t·∂S/∂y (y = P, A, B) mapped to the
 nine nodal DOFs [slave (ux, uz, θ), master a, master b]. The consistent tangent,
 including the return-mapped friction, is obtained by complex-step differentiation

@@ -1,6 +1,6 @@
 """Spring designs: frozen dataclasses in SI, loaded from TOML files in mm/N and validated.
 
-A design file uses mm, N, MPa, GPa with the unit in every key (DESIGN.md §3). Loading
+A design file uses mm, N, MPa, GPa with the unit in every key (docs/specification.md §3). Loading
 collects every problem and raises one :class:`DesignError` that names each bad field,
 its value and the allowed range. Everything past this module is SI (m, N, Pa, kg, s).
 """

@@ -1,4 +1,4 @@
-"""Friction laws for one contact (numba-compiled scalars), DESIGN.md §4.3.
+"""Friction laws for one contact (numba-compiled scalars), docs/specification.md §4.3.
 
 Both laws return the tangential force f conjugate to the slip coordinate S (the force
 resisting S increasing). They accept complex arguments (complex-step tangents): every

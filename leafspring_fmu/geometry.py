@@ -1,7 +1,7 @@
 """Free (unloaded, nested) shape of the spring: neutral lines, nodes, elements, pads and
 the contact and joint topology.
 
-Conventions (DESIGN.md §2): planar x–z, x forward (towards the front eye), z up.
+Conventions (docs/specification.md §2): planar x–z, x forward (towards the front eye), z up.
 The main leaf's neutral line is flat over the clamp (|x| <= c/2) at z = -camber and
 parabolic outside it, reaching z = 0 at the eye centres (the main leaf ends):
 

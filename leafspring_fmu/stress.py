@@ -1,4 +1,4 @@
-"""Stress recovery from the beam's local forces (DESIGN.md §4.6).
+"""Stress recovery from the beam's local forces (docs/specification.md §4.6).
 
 Stations are the two ends of every element. At a station with thickness t, A = b·t,
 I = b·t³/12: σ = N/A ± M·(t/2)/I at the bottom/top fibre (M sagging positive, so the

@@ -242,7 +242,7 @@ def test_taper4_mesh_convergence(taper4):
 # ----------------------------------------------------------------------------- beam tangent
 
 def _beam_energy(X0a, X0b, da, db, EA, kb):
-    """Strain energy of each element from the definitions (DESIGN.md §9), written here."""
+    """Strain energy of each element from the definitions (docs/specification.md §9), written here."""
     e0 = X0b - X0a
     e = e0 + db[:, :2] - da[:, :2]
     l0, l = np.hypot(*e0.T), np.hypot(*e.T)
@@ -391,7 +391,7 @@ def _contact_states(rng, n, penetration):
 
 def _gap_and_slip(case, q):
     """Gap g = (A - P)·ν and slip coordinate S = S_A + ξ·L0, ξ = (P - A)·τ / |B - A|,
-    from the kinematics written out here (DESIGN.md §9)."""
+    from the kinematics written out here (docs/specification.md §9)."""
     X0, _, off0, side, arc0, len0 = case
     P, A, B = _contact_points(X0, q, off0)
     L = np.linalg.norm(B - A, axis=1)

@@ -1,4 +1,4 @@
-"""The FMU (issue 3, DESIGN.md §6) against independent references: the Python API it
+"""The FMU (issue 3, docs/specification.md §6) against independent references: the Python API it
 wraps (LeafSpring.dynamic / quasi_static), fmpy's validator, the design file's numbers,
 and an independent C++ co-simulation engine (libcosim)."""
 from __future__ import annotations

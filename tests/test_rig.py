@@ -271,7 +271,7 @@ def test_max_stress_sits_beside_the_clamp_not_at_the_eyes(paper_run):
 
 def test_velocity_regularised_loop_depends_on_rig_speed_elastic_slip_does_not(paper_run):
     # Why the paper needed trial and error: the ADAMS law's loop changes with the rig
-    # speed; the elastic-slip law's does not (DESIGN.md §4.3).
+    # speed; the elastic-slip law's does not (docs/specification.md §4.3).
     from leafspring_fmu import LeafSpring, load_design
     _, s = paper_run
     vr = {k: v[0]["loop_area_J"] for k, v in s["friction_laws"].items() if k.startswith("velocity")}

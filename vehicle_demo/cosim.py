@@ -56,7 +56,7 @@ class SpringFMU:
         self.vars = {v.name: v for v in self.md.modelVariables}
         missing = [n for n in ("z", "vz", "Fz", "stiffness") if n not in self.vars]
         if missing:
-            raise ValueError(f"{self.path.name}: FMU lacks variable(s) {missing} (DESIGN.md §6)")
+            raise ValueError(f"{self.path.name}: FMU lacks variable(s) {missing} (docs/specification.md §6)")
         outs = [v for v in self.md.modelVariables if v.causality == "output"]
         self._real_out = [v for v in outs if v.type == "Real"]
         self._int_out = [v for v in outs if v.type in ("Integer", "Boolean")]
@@ -119,7 +119,7 @@ class SpringFMU:
         On fmi2Discard the step is retried in 2, 4, …, 2**max_halvings sub-steps on the
         same ramp, each retry starting from the FMU state of the step's start; then
         :class:`CosimError`. That state is saved before every step if ``save_state``,
-        else at the first Discard: the FMU contract (DESIGN.md §6) leaves a discarded
+        else at the first Discard: the FMU contract (docs/specification.md §6) leaves a discarded
         step in its last good state, and a getFMUstate per step costs ~20 % of a step.
         """
         from fmpy.fmi1 import FMICallException

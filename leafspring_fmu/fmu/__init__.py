@@ -1,6 +1,6 @@
 """The spring as an FMI 2.0 co-simulation FMU (docs/fmu.md).
 
-- ``variables``: the FMU's variables and units (DESIGN.md §6), one table for both sides;
+- ``variables``: the FMU's variables and units (docs/specification.md §6), one table for both sides;
 - ``slave``: the pythonfmu facade that runs inside the FMU (no physics);
 - ``bundle``: which package modules and requirements the FMU carries;
 - ``model_description``: completion of pythonfmu's modelDescription.xml;

@@ -1,4 +1,4 @@
-"""The FMU's model variables (DESIGN.md §6) and their units, in one table.
+"""The FMU's model variables (docs/specification.md §6) and their units, in one table.
 
 The slave registers the variables in this order (value reference = position); the build
 writes units, declared types and limits from the same table into modelDescription.xml,

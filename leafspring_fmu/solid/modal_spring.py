@@ -1,6 +1,6 @@
 """``LeafSpring(design, fidelity="modal")``: the Craig–Bampton leaves in the spring model.
 
-The paper's structure (DESIGN.md §4.7, docs/solid.md): every leaf a reduced 3D body read
+The paper's structure (docs/specification.md §4.7, docs/solid.md): every leaf a reduced 3D body read
 from the reduced-body file (``body.py``), with the beam fidelity's contacts, friction,
 joints, solver settings and outputs. This subclass of
 :class:`~leafspring_fmu.model.LeafSpring` replaces what is structure-specific: nodes and

@@ -139,9 +139,11 @@ static const char HELPERS[] =
     "        site.addsitedir(p)\n"
     "def flush_standard_streams():\n"
     "    for stream in (sys.stdout, sys.stderr):\n"
+    "        if stream is None or stream.closed:\n"
+    "            continue\n"
     "        try:\n"
     "            stream.flush()\n"
-    "        except Exception:\n"
+    "        except OSError:\n"          /* the reader of a pipe has gone: nothing to tell */
     "            pass\n"
     "NONE = None\n";
 
@@ -160,7 +162,7 @@ typedef struct {
     PyObject *log_queue;
     PyObject *do_step, *get_real, *set_real; /* bound methods of the hot path */
     PyObject *string_values;                 /* keeps fmi2GetString's answers alive */
-    PyObject *serialized_state, *serialized_bytes; /* size, then serialize: pickle once */
+    PyObject *serialized_state, *serialized_bytes; /* size, then serialize: encode once */
     double last_successful_time;
 } Instance;
 

@@ -13,6 +13,7 @@ COMMANDS = {
     "build": ("leafspring_fmu.fmu.command", "build an FMI 2.0 co-simulation FMU of a design"),
     "host-env": ("leafspring_fmu.fmu.host_env", "check what a non-Python host needs to run an FMU"),
     "rig": ("leafspring_fmu.commands.rig", "quasi-static rig test: paths and hysteresis loops"),
+    "calibrate": ("leafspring_fmu.commands.calibrate", "fit the friction parameters to a measured rig test"),
     "stress": ("leafspring_fmu.commands.stress", "dynamic stress runs (frequency x amplitude)"),
     "paper": ("leafspring_fmu.commands.paper", "every experiment of the source paper, with figures"),
     "modal": ("leafspring_fmu.commands.modal", "natural frequencies: beam vs 3D solid fidelity"),

@@ -141,3 +141,48 @@ def stress_side_view(path, leaves, title: str, exaggeration: float = 2.0,
     ax.set_title(title)
     ax.grid(True, alpha=0.2)
     return _save(fig, path)
+
+
+def calibration_fit(path, z, measured, model, envelope, title: str) -> Path:
+    """A calibration's fit: measured force (N) and the fitted physical and envelope
+    (Fancher) models over the deflection z (m), all (n,) along the record's rows, and
+    below their residuals (model − measured) over the row number."""
+    fig = _figure(7.5, 7.0)
+    top, bottom = fig.subplots(2, 1, height_ratios=[2.2, 1.0])
+    zmm = np.asarray(z) / MM
+    measured, model, envelope = (np.asarray(a) for a in (measured, model, envelope))
+    top.plot(zmm, measured, ".", ms=3, color="0.35", label="measured")
+    top.plot(zmm, model, lw=1.3, label="model, fitted friction")
+    top.plot(zmm, envelope, "--", lw=1.0, label="Fancher envelope model")
+    top.set_xlabel("deflection (mm, + = compression)")
+    top.set_ylabel("force (N)")
+    top.set_title(title)
+    top.grid(True, alpha=0.3)
+    top.legend(fontsize=8, loc="upper left")
+    rows = np.arange(1, zmm.size + 1)
+    for label, F, style in (("model", model, "-"), ("Fancher", envelope, "--")):
+        rms = float(np.sqrt(np.mean((F - measured) ** 2)))
+        bottom.plot(rows, F - measured, style, lw=0.9, label=f"{label} − measured (RMS {rms:.0f} N)")
+    bottom.axhline(0.0, color="k", lw=0.6)
+    bottom.set_xlabel("row of the test")
+    bottom.set_ylabel("residual (N)")
+    bottom.grid(True, alpha=0.3)
+    bottom.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def measured_over_model(path, curves, measured, title: str) -> Path:
+    """A measured rig test drawn over the model's curves. curves: list of (label,
+    z (n,) m, F (n,) N); measured: (label, z (m,) m, F (m,) N)."""
+    fig = _figure()
+    ax = fig.add_subplot()
+    for label, z, F in curves:
+        ax.plot(np.asarray(z) / MM, np.asarray(F), lw=1.3, label=label)
+    label, z, F = measured
+    ax.plot(np.asarray(z) / MM, np.asarray(F), ".-", ms=2.5, lw=0.6, color="k", label=label)
+    ax.set_xlabel("deflection (mm, + = compression)")
+    ax.set_ylabel("force (N)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    return _save(fig, path)

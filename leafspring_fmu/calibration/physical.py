@@ -1,0 +1,343 @@
+"""Fit of the physical model's friction parameters to a measured rig test.
+
+The model (``LeafSpring``, quasi-static) is driven along the measured deflection path
+and the friction coefficients — interleaf and shackle (rear-eye joint), static and
+dynamic — and, if asked, the stick stiffness of the elastic-slip law and a zero offset
+of the rig's deflection are found by bounded least squares on the force
+(``scipy.optimize.least_squares``, trust-region reflective).
+
+Loading history (an assumption, stated in every report): before the first row the
+spring was loaded monotonically from its free shape to the first measured deflection.
+Each model run starts from one stored loaded state (``get_state``/``set_state``):
+the spring is loaded once with the start parameters to ``RESEAT`` short of the lowest
+start the offset bounds allow, and every run continues from there, with its own
+parameters, over the last ``RESEAT`` (or more) of the loading to the record's first
+row. While loading, the interleaf contacts slip, so this last stretch replaces the
+friction forces of the start parameters by those of the run's (the test
+``test_reseated_start_matches_a_run_from_the_free_shape`` measures the difference).
+
+The path between turning points is run in equal increments of at most ``increment``
+(m); the model force at a measured row is interpolated along its leg in deflection.
+Bounds: friction coefficients in [0, ``MU_MAX``] with dynamic ≤ static (fitted as the
+static value and the ratio dynamic/static in [0, 1]), stick stiffness in
+[``STICK_MIN``, ``STICK_MAX``] (fitted as its log10), offset in ±``OFFSET_MAX``.
+The Jacobian is by forward differences of fixed steps (``STEP``): the force is only
+piecewise smooth in the coefficients (a contact breaks away one increment earlier or
+later), so a step much smaller than these would see the jumps, not the trend.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .record import REVERSAL_TOLERANCE, RigRecord, turning_points
+from .statistics import Uncertainty, uncertainty
+
+MM = 1e-3
+FRICTION = ("interleaf_static", "interleaf_dynamic", "shackle_static", "shackle_dynamic")
+PARAMETERS = FRICTION + ("stick_stiffness_N_per_mm", "deflection_offset_mm")
+DEFAULT_PARAMETERS = FRICTION
+MU_MAX = 1.0                   # steel on steel, greased to dry and rusty: well inside [0, 1]
+STICK_MIN, STICK_MAX = 1e3, 1e7       # N/mm
+OFFSET_MAX = 5.0               # mm
+RESEAT = 3e-3                  # m of loading every run makes with its own parameters
+STEP = {"mu": 0.01, "ratio": 0.03, "log10": 0.05, "mm": 0.02}     # forward-difference steps
+SCALE = {"mu": 0.1, "ratio": 0.2, "log10": 0.5, "mm": 1.0}         # typical changes (x_scale)
+HISTORY = ("before the first row the spring was loaded monotonically from its free shape to "
+           "the first measured deflection")
+
+
+@dataclass
+class PathModel:
+    """The model on the measured path: ``force(values)`` runs it and returns the force
+    (N) at every measured row (n,); ``values`` in report units (PARAMETERS)."""
+    design: object
+    record: RigRecord
+    increment: float = 0.5e-3                  # m
+    tolerance: float = REVERSAL_TOLERANCE      # m
+    offset_bounds: tuple = (-OFFSET_MAX * MM, OFFSET_MAX * MM)   # m
+    fidelity: str = "beam"
+    runs: int = 0
+    run_time: float = 0.0
+    _springs: dict = field(default_factory=dict)
+    _reference: object = None
+
+    def __post_init__(self):
+        self.turns = turning_points(self.record.z, self.tolerance)
+        z0 = float(self.record.z[0])
+        sign = 1.0 if z0 >= 0.0 else -1.0
+        nearest = z0 + (self.offset_bounds[0] if sign > 0 else self.offset_bounds[1])
+        z_ref = nearest - sign * RESEAT
+        self._z_reference = z_ref if sign * z_ref > 0.0 else None   # None: from the free shape
+        self.rig_rate = self.record.rate() or 1.5e-3
+
+    def _spring(self, stick_stiffness: float):
+        """A LeafSpring with the stick stiffness (N/m) (one per value, kept: a new one
+        costs ~10 ms, the law's constant cannot be changed by ``set_parameters``)."""
+        key = float(stick_stiffness)
+        if key not in self._springs:
+            from ..model import LeafSpring
+            if len(self._springs) > 16:
+                self._springs.pop(next(iter(self._springs)))
+            self._springs[key] = LeafSpring(self.design.with_friction(stick_stiffness=key),
+                                            rig_rate=self.rig_rate, fidelity=self.fidelity)
+        return self._springs[key]
+
+    def _start(self, spring) -> None:
+        """Put ``spring`` into the stored loaded state (made on first use)."""
+        if self._z_reference is None:
+            spring.reset()
+            return
+        if self._reference is None:
+            first = self._spring(self.design.friction.stick_stiffness)
+            first.reset()
+            fr = self.design.friction
+            first.set_parameters(interleaf_static=fr.interleaf_static, interleaf_dynamic=fr.interleaf_dynamic,
+                                 shackle_static=fr.shackle_static, shackle_dynamic=fr.shackle_dynamic)
+            first.quasi_static([self._z_reference], increment=self.increment)
+            self._reference = first.get_state()
+        spring.set_state(self._reference)
+
+    def force(self, values: dict) -> np.ndarray:
+        """Model force (N) at the measured rows for ``values`` (report units)."""
+        t0 = time.perf_counter()
+        spring = self._spring(values["stick_stiffness_N_per_mm"] / MM)
+        self._start(spring)
+        spring.set_parameters(**{k: values[k] for k in FRICTION})
+        offset = values["deflection_offset_mm"] * MM
+        z = self.record.z + offset
+        points: list[float] = []
+        turn_sample = []                          # result sample of each turning point
+
+        def leg(z_from, z_to):
+            n = int(math.ceil(abs(z_to - z_from) / self.increment - 1e-9)) if z_to != z_from else 0
+            points.extend(z_from + (z_to - z_from) * k / n for k in range(1, n + 1))
+
+        current = spring.z
+        leg(current, z[self.turns[0]])
+        turn_sample.append(len(points))
+        for a, b in zip(self.turns[:-1], self.turns[1:]):
+            leg(z[a], z[b])
+            turn_sample.append(len(points))
+        steps = np.diff(np.concatenate([[current], points]))
+        cap = float(np.max(np.abs(steps))) * (1.0 + 1e-6) + 1e-12
+        result = spring.quasi_static(points, increment=cap)
+        if len(result.z) != len(points) + 1 or np.max(np.abs(result.z[1:] - points)) > 1e-9:
+            raise RuntimeError(f"LeafSpring.quasi_static gave {len(result.z)} samples for {len(points)} "
+                               f"path points of at most one increment each: the sampling of "
+                               f"quasi_static changed; calibration.physical must follow")
+        zs, Fs = np.asarray(result.z), np.asarray(result.Fz)
+        out = np.empty(self.record.n)
+        for j, (a, b) in enumerate(zip(self.turns[:-1], self.turns[1:])):
+            s0, s1 = turn_sample[j], turn_sample[j + 1]
+            zl, Fl = zs[s0:s1 + 1], Fs[s0:s1 + 1]
+            if zl[-1] < zl[0]:
+                zl, Fl = zl[::-1], Fl[::-1]
+            out[a:b + 1] = np.interp(z[a:b + 1], zl, Fl)
+        if len(self.turns) == 1:
+            out[:] = Fs[turn_sample[0]]
+        self.runs += 1
+        self.run_time += time.perf_counter() - t0
+        return out
+
+
+@dataclass(frozen=True)
+class _Coordinate:
+    """One fitted coordinate θ_i: ``kind`` in STEP; ``targets``: the parameters it sets."""
+    label: str
+    kind: str
+    lower: float
+    upper: float
+    start: float
+
+
+def start_values(design) -> dict:
+    """The design's parameters in report units (PARAMETERS), offset 0."""
+    fr = design.friction
+    return {"interleaf_static": fr.interleaf_static, "interleaf_dynamic": fr.interleaf_dynamic,
+            "shackle_static": fr.shackle_static, "shackle_dynamic": fr.shackle_dynamic,
+            "stick_stiffness_N_per_mm": fr.stick_stiffness * MM, "deflection_offset_mm": 0.0}
+
+
+def parameter_bounds(name: str, values: dict, offset_bounds) -> tuple[float, float]:
+    """Bounds of parameter ``name`` (report units) with the others at ``values``."""
+    if name.endswith("_static"):
+        return values[name.replace("_static", "_dynamic")], MU_MAX
+    if name.endswith("_dynamic"):
+        return 0.0, values[name.replace("_dynamic", "_static")]
+    if name == "stick_stiffness_N_per_mm":
+        return STICK_MIN, STICK_MAX
+    return offset_bounds[0] / MM, offset_bounds[1] / MM
+
+
+def _coordinates(fitted, start: dict, offset_bounds) -> list[_Coordinate]:
+    coords = []
+    for kind in ("interleaf", "shackle"):
+        s, d = f"{kind}_static", f"{kind}_dynamic"
+        if s in fitted and d in fitted:
+            mu_s = min(max(start[s], 0.0), MU_MAX)
+            ratio = start[d] / mu_s if mu_s > 0.0 else 0.6
+            coords += [_Coordinate(s, "mu", 0.0, MU_MAX, mu_s),
+                       _Coordinate(f"{d}/{s}", "ratio", 0.0, 1.0, min(max(ratio, 0.0), 1.0))]
+        elif s in fitted or d in fitted:
+            name = s if s in fitted else d
+            lo, hi = parameter_bounds(name, start, offset_bounds)
+            coords.append(_Coordinate(name, "mu", lo, hi, min(max(start[name], lo), hi)))
+    if "stick_stiffness_N_per_mm" in fitted:
+        k = min(max(start["stick_stiffness_N_per_mm"], STICK_MIN), STICK_MAX)
+        coords.append(_Coordinate("log10(stick_stiffness_N_per_mm)", "log10", math.log10(STICK_MIN),
+                                  math.log10(STICK_MAX), math.log10(k)))
+    if "deflection_offset_mm" in fitted:
+        lo, hi = offset_bounds[0] / MM, offset_bounds[1] / MM
+        coords.append(_Coordinate("deflection_offset_mm", "mm", lo, hi, min(max(0.0, lo), hi)))
+    return coords
+
+
+def _values_of(theta, coords, start: dict) -> dict:
+    v = dict(start)
+    for x, c in zip(theta, coords):
+        if c.kind == "ratio":
+            static = c.label.split("/")[1]
+            v[c.label.split("/")[0]] = float(x) * v[static]
+        elif c.kind == "log10":
+            v["stick_stiffness_N_per_mm"] = 10.0 ** float(x)
+        else:
+            v[c.label] = float(x)
+    for kind in ("interleaf", "shackle"):          # rounding must not break dynamic <= static
+        v[f"{kind}_dynamic"] = min(v[f"{kind}_dynamic"], v[f"{kind}_static"])
+    return v
+
+
+@dataclass(frozen=True)
+class PhysicalFit:
+    """The result (report units: PARAMETERS)."""
+    fitted: tuple
+    values: dict                  # every parameter, fitted or kept
+    start: dict
+    bounds: dict                  # fitted name -> (lower, upper) at the optimum
+    uncertainty: Uncertainty      # of ``fitted``
+    force: np.ndarray             # (n,) model force at the rows, N
+    rms: float                    # N
+    runs: int
+    seconds: float
+    increment: float              # m
+    status: str
+    design: object                # the calibrated Design
+
+    def at_bound(self, name: str) -> bool:
+        lo, hi = self.bounds[name]
+        v, tol = self.values[name], 1e-6 * max(1.0, abs(hi - lo))
+        return bool(v - lo <= tol or hi - v <= tol)
+
+    def report(self) -> dict:
+        sigma = dict(zip(self.uncertainty.names, self.uncertainty.sigma))
+        params = {}
+        for name in PARAMETERS:
+            entry = {"value": float(self.values[name]), "start": float(self.start[name]),
+                     "fitted": name in self.fitted}
+            if name in self.fitted:
+                s = sigma[name]
+                entry.update(sigma=None if not np.isfinite(s) else float(s),
+                             lower=float(self.bounds[name][0]), upper=float(self.bounds[name][1]),
+                             at_bound=self.at_bound(name))
+            params[name] = entry
+        return {"parameters": params, "rms_force_error_N": self.rms,
+                "identifiability": self.uncertainty.as_dict(), "model_runs": self.runs,
+                "seconds": self.seconds, "increment_mm": self.increment / MM,
+                "optimizer_status": self.status, "loading_history": HISTORY}
+
+
+def calibrated_design(design, values: dict):
+    """``design`` with the friction parameters of ``values`` (report units)."""
+    return design.with_friction(**{k: float(values[k]) for k in FRICTION},
+                                stick_stiffness=float(values["stick_stiffness_N_per_mm"]) / MM)
+
+
+def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, increment: float = 0.5e-3,
+                 tolerance: float = REVERSAL_TOLERANCE, max_evaluations: int = 30,
+                 fidelity: str = "beam", progress: bool = False) -> PhysicalFit:
+    """Fit ``parameters`` (names of PARAMETERS) of ``design`` to ``record``."""
+    from scipy.optimize import least_squares
+    from tqdm import tqdm
+
+    unknown = [p for p in parameters if p not in PARAMETERS]
+    if unknown or not parameters:
+        raise ValueError(f"parameters {unknown or list(parameters)}: allowed {', '.join(PARAMETERS)} "
+                         f"(at least one)")
+    fitted = tuple(p for p in PARAMETERS if p in parameters)
+    if record.n <= len(fitted) + 1:
+        raise ValueError(f"{record.n} rows for {len(fitted)} parameters: need more rows than parameters + 1")
+    lo_t, hi_t = -design.rebound_limit, design.jounce_limit
+    off = (max(-OFFSET_MAX * MM, lo_t - float(record.z.min())), min(OFFSET_MAX * MM, hi_t - float(record.z.max())))
+    if "deflection_offset_mm" not in fitted:
+        off = (0.0, 0.0)
+    model = PathModel(design, record, increment=increment, tolerance=tolerance, offset_bounds=off,
+                      fidelity=fidelity)
+    start = start_values(design)
+    coords = _coordinates(fitted, start, off)
+    lower = np.array([c.lower for c in coords])
+    upper = np.array([c.upper for c in coords])
+    bar = tqdm(desc="calibrate", unit="run", disable=not progress, leave=False)
+    cache: dict = {}
+    t0 = time.perf_counter()
+
+    def residual(theta):
+        key = np.asarray(theta, float).tobytes()
+        if key not in cache:
+            cache.clear() if len(cache) > 64 else None
+            cache[key] = model.force(_values_of(theta, coords, start)) - record.F
+            bar.update(1)
+        return cache[key]
+
+    def jacobian(theta):
+        theta = np.asarray(theta, float)
+        r0 = residual(theta)
+        J = np.empty((r0.size, theta.size))
+        for i, c in enumerate(coords):
+            h = STEP[c.kind] if theta[i] + STEP[c.kind] <= c.upper else -STEP[c.kind]
+            t = theta.copy()
+            t[i] += h
+            J[:, i] = (residual(t) - r0) / h
+        return J
+
+    theta0 = np.array([c.start for c in coords])
+    sol = least_squares(residual, theta0, jac=jacobian, bounds=(lower, upper),
+                        x_scale=np.array([SCALE[c.kind] for c in coords]), method="trf",
+                        ftol=1e-4, xtol=1e-4, gtol=1e-8, max_nfev=max_evaluations)
+    values = _values_of(sol.x, coords, start)
+    r = residual(sol.x)
+    J_p = _natural_jacobian(model, values, fitted, r + record.F, off)
+    bar.close()
+    unc = uncertainty(J_p, r, fitted)
+    bounds = {name: parameter_bounds(name, values, off) for name in fitted}
+    return PhysicalFit(fitted=fitted, values=values, start=start, bounds=bounds, uncertainty=unc,
+                       force=r + record.F, rms=float(np.sqrt(np.mean(r ** 2))), runs=model.runs,
+                       seconds=time.perf_counter() - t0, increment=increment,
+                       status=str(sol.message), design=calibrated_design(design, values))
+
+
+def _natural_jacobian(model: PathModel, values: dict, fitted, force, offset_bounds) -> np.ndarray:
+    """∂F/∂p (n, len(fitted)) in report units at ``values``, forward differences that
+    keep dynamic ≤ static (a static coefficient steps up, a dynamic one down)."""
+    J = np.zeros((force.size, len(fitted)))
+    for i, name in enumerate(fitted):
+        v = dict(values)
+        lo, hi = parameter_bounds(name, values, offset_bounds)
+        x = values[name]
+        if name == "stick_stiffness_N_per_mm":
+            factor = 10.0 ** STEP["log10"]
+            h = x * (factor - 1.0) if x * factor <= hi else x * (1.0 / factor - 1.0)
+        else:
+            step = STEP["mm"] if name == "deflection_offset_mm" else STEP["mu"]
+            prefer_down = name.endswith("_dynamic")
+            down_ok, up_ok = x - step >= lo, x + step <= hi
+            h = -step if (prefer_down and down_ok) or not up_ok else step
+            if not (down_ok or up_ok):
+                continue                         # no room to probe: counted as no influence
+        v[name] = x + h
+        J[:, i] = (model.force(v) - force) / h
+    return J

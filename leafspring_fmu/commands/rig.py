@@ -49,6 +49,9 @@ def configure_parser(parser) -> None:
     parser.add_argument("--increment-mm", type=positive, default=0.5,
                         help="quasi-static increment, mm (default 0.5; loops use at most 2a/24)")
     parser.add_argument("--out", type=Path, default=Path("."), help="output directory (default .)")
+    parser.add_argument("--measured", type=Path, default=None, metavar="TEST.csv",
+                        help="a measured rig test (deflection_mm, force_N [, time_s]) to draw over "
+                             "the model's curves (path_measured.png or loop_measured.png)")
     parser.add_argument("--channels", action="store_true",
                         help="also write the durability channels of the path (CSV and RPC III .rsp)")
 
@@ -164,6 +167,13 @@ def execute(args) -> int:
 
     design = load_design(args.design)
     problems = _problems(args, design)
+    measured = None
+    if args.measured is not None:
+        from ..calibration import RecordError, read_record
+        try:
+            measured = read_record(args.measured, design)
+        except RecordError as exc:
+            problems += [f"--measured {args.measured}: {p}" for p in exc.problems]
     if problems:
         print("leafspring rig: " + "; ".join(problems), file=sys.stderr)
         return 2
@@ -185,6 +195,8 @@ def execute(args) -> int:
             print(f"last cycle: loop area {m.loop_area:.2f} J, diagonal rate "
                   f"{m.dynamic_rate * MM:.1f} N/mm, static rate {m.static_rate * MM:.1f} N/mm")
         print(f"wrote {csv} and {png}")
+        if measured is not None:
+            print(f"wrote {_measured_figure(args.out / 'path_measured.png', [('model', result.z, result.Fz)], measured, design)}")
         if args.channels:
             print("wrote " + ", ".join(map(str, rig.write_channels(result, args.out / "path"))))
         return 0
@@ -194,4 +206,15 @@ def execute(args) -> int:
     rows = write_loops(args.out, "loop", loops, f"{design.name}: loops about {args.preload_mm:g} mm")
     print(loops_table(rows))
     print(f"wrote {args.out / 'loop_metrics.csv'}, loop_*mm.csv/png and loop_all.png")
+    if measured is not None:
+        curves = [(f"model ±{a / MM:g} mm", result.z, result.Fz) for a, result, _ in loops]
+        print(f"wrote {_measured_figure(args.out / 'loop_measured.png', curves, measured, design)}")
     return 0
+
+
+def _measured_figure(path: Path, curves, measured, design) -> Path:
+    """The measured test ``measured`` (calibration.RigRecord) over the model's curves."""
+    from .. import plots
+    return plots.measured_over_model(path, curves, (f"measured: {Path(measured.source).name}",
+                                                    measured.z, measured.F),
+                                     f"{design.name}: model and measured test")

@@ -72,6 +72,7 @@ def test_round_trip_predicts_a_held_out_amplitude(calibration):
     # at 1 mm increments a contact jumps from slip one way to slip the other way within
     # one step: the static coefficients never act, and the report says so
     assert set(fit.uncertainty.no_influence) == {"interleaf_static", "shackle_static"}
+    assert (fit.values["interleaf_static"], fit.values["shackle_static"]) == (0.25, 0.4)   # kept
     sigma = dict(zip(fit.uncertainty.names, fit.uncertainty.sigma))
     assert 0.0 < sigma["interleaf_dynamic"] < 0.01 and math.isinf(sigma["interleaf_static"])
     # the loop metrics measured vs model, per amplitude

@@ -147,7 +147,7 @@ class PathModel:
 
 @dataclass(frozen=True)
 class _Coordinate:
-    """One fitted coordinate θ_i: ``kind`` in STEP; ``targets``: the parameters it sets."""
+    """One fitted coordinate θ_i (``kind`` a key of STEP) within [lower, upper]."""
     label: str
     kind: str
     lower: float
@@ -313,6 +313,13 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
     J_p = _natural_jacobian(model, values, fitted, r + record.F, off)
     bar.close()
     unc = uncertainty(J_p, r, fitted)
+    if unc.no_influence:
+        # the data say nothing about these: back to their start values (within the bounds
+        # of the others), so the design does not carry a value the optimizer drifted to
+        for name in unc.no_influence:
+            lo, hi = parameter_bounds(name, values, off)
+            values[name] = min(max(start[name], lo), hi)
+        r = model.force(values) - record.F
     bounds = {name: parameter_bounds(name, values, off) for name in fitted}
     return PhysicalFit(fitted=fitted, values=values, start=start, bounds=bounds, uncertainty=unc,
                        force=r + record.F, rms=float(np.sqrt(np.mean(r ** 2))), runs=model.runs,

@@ -101,7 +101,7 @@ def design_text(design, cal, test_name: str) -> str:
         if not p["fitted"]:
             note = f"not fitted (from {design.name})"
         elif p["sigma"] is None:
-            note = f"fitted, but the test does not determine it: kept at {p['start']:.4g}"
+            note = f"fitted, but the test does not determine it: kept at {p['value']:.4g} (start {p['start']:.4g})"
         else:
             note = f"fitted: {p['value']:.4g} +- {p['sigma']:.2g} (start {p['start']:.4g})"
             if p["at_bound"]:

@@ -18,8 +18,10 @@ friction forces of the start parameters by those of the run's (the test
 
 The path between turning points is run in equal increments of at most ``increment``
 (m); the model force at a measured row is interpolated along its leg in deflection.
-Bounds: friction coefficients in [0, ``MU_MAX``] with dynamic ≤ static (fitted as the
-static value and the ratio dynamic/static in [0, 1]), stick stiffness in
+Bounds: friction coefficients in [0, ``MU_MAX``] with dynamic ≤ static (when both are
+fitted: the dynamic value in [0, ``MU_MAX``] and the static excess μ_s − μ_d in
+[0, ``MU_MAX``], so a static coefficient the data do not see has its own zero column
+and does not drift with the dynamic one), stick stiffness in
 [``STICK_MIN``, ``STICK_MAX``] (fitted as its log10), offset in ±``OFFSET_MAX``.
 The Jacobian is by forward differences of fixed steps (``STEP``): the force is only
 piecewise smooth in the coefficients (a contact breaks away one increment earlier or
@@ -45,8 +47,8 @@ MU_MAX = 1.0                   # steel on steel, greased to dry and rusty: well 
 STICK_MIN, STICK_MAX = 1e3, 1e7       # N/mm
 OFFSET_MAX = 5.0               # mm
 RESEAT = 3e-3                  # m of loading every run makes with its own parameters
-STEP = {"mu": 0.01, "ratio": 0.03, "log10": 0.05, "mm": 0.02}     # forward-difference steps
-SCALE = {"mu": 0.1, "ratio": 0.2, "log10": 0.5, "mm": 1.0}         # typical changes (x_scale)
+STEP = {"mu": 0.01, "excess": 0.01, "log10": 0.05, "mm": 0.02}     # forward-difference steps
+SCALE = {"mu": 0.1, "excess": 0.1, "log10": 0.5, "mm": 1.0}         # typical changes (x_scale)
 HISTORY = ("before the first row the spring was loaded monotonically from its free shape to "
            "the first measured deflection")
 
@@ -154,6 +156,13 @@ class _Coordinate:
     upper: float
     start: float
 
+    @property
+    def parameter(self) -> str:
+        """The parameter (PARAMETERS) this coordinate moves on its own."""
+        if self.kind == "excess":
+            return self.label.split("-")[0]
+        return "stick_stiffness_N_per_mm" if self.kind == "log10" else self.label
+
 
 def start_values(design) -> dict:
     """The design's parameters in report units (PARAMETERS), offset 0."""
@@ -166,7 +175,8 @@ def start_values(design) -> dict:
 def parameter_bounds(name: str, values: dict, offset_bounds) -> tuple[float, float]:
     """Bounds of parameter ``name`` (report units) with the others at ``values``."""
     if name.endswith("_static"):
-        return values[name.replace("_static", "_dynamic")], MU_MAX
+        dynamic = values[name.replace("_static", "_dynamic")]
+        return dynamic, dynamic + MU_MAX
     if name.endswith("_dynamic"):
         return 0.0, values[name.replace("_dynamic", "_static")]
     if name == "stick_stiffness_N_per_mm":
@@ -179,10 +189,10 @@ def _coordinates(fitted, start: dict, offset_bounds) -> list[_Coordinate]:
     for kind in ("interleaf", "shackle"):
         s, d = f"{kind}_static", f"{kind}_dynamic"
         if s in fitted and d in fitted:
-            mu_s = min(max(start[s], 0.0), MU_MAX)
-            ratio = start[d] / mu_s if mu_s > 0.0 else 0.6
-            coords += [_Coordinate(s, "mu", 0.0, MU_MAX, mu_s),
-                       _Coordinate(f"{d}/{s}", "ratio", 0.0, 1.0, min(max(ratio, 0.0), 1.0))]
+            mu_d = min(max(start[d], 0.0), MU_MAX)
+            excess = min(max(start[s] - mu_d, 0.0), MU_MAX)
+            coords += [_Coordinate(d, "mu", 0.0, MU_MAX, mu_d),             # first: the excess
+                       _Coordinate(f"{s}-{d}", "excess", 0.0, MU_MAX, excess)]  # adds to it
         elif s in fitted or d in fitted:
             name = s if s in fitted else d
             lo, hi = parameter_bounds(name, start, offset_bounds)
@@ -200,9 +210,9 @@ def _coordinates(fitted, start: dict, offset_bounds) -> list[_Coordinate]:
 def _values_of(theta, coords, start: dict) -> dict:
     v = dict(start)
     for x, c in zip(theta, coords):
-        if c.kind == "ratio":
-            static = c.label.split("/")[1]
-            v[c.label.split("/")[0]] = float(x) * v[static]
+        if c.kind == "excess":
+            static, dynamic = c.label.split("-")
+            v[static] = v[dynamic] + float(x)
         elif c.kind == "log10":
             v["stick_stiffness_N_per_mm"] = 10.0 ** float(x)
         else:
@@ -261,7 +271,6 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
                  tolerance: float = REVERSAL_TOLERANCE, max_evaluations: int = 30,
                  fidelity: str = "beam", progress: bool = False) -> PhysicalFit:
     """Fit ``parameters`` (names of PARAMETERS) of ``design`` to ``record``."""
-    from scipy.optimize import least_squares
     from tqdm import tqdm
 
     unknown = [p for p in parameters if p not in PARAMETERS]
@@ -278,17 +287,45 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
     model = PathModel(design, record, increment=increment, tolerance=tolerance, offset_bounds=off,
                       fidelity=fidelity)
     start = start_values(design)
-    coords = _coordinates(fitted, start, off)
-    lower = np.array([c.lower for c in coords])
-    upper = np.array([c.upper for c in coords])
     bar = tqdm(desc="calibrate", unit="run", disable=not progress, leave=False)
-    cache: dict = {}
     t0 = time.perf_counter()
+    # Stage 1: the dynamic coefficients and the offset, which set the slip forces along
+    # both branches and the force level (the force is smooth in them); stage 2: all, from
+    # there (the static coefficients and the stick stiffness act only around break-away,
+    # where the force is rough in them and a far start can end in a poor local minimum).
+    smooth = tuple(p for p in fitted if p.endswith("_dynamic") or p == "deflection_offset_mm")
+    values, message = dict(start), ""
+    for stage in ((smooth, fitted) if smooth and smooth != fitted else (fitted,)):
+        values, message = _solve(model, record, stage, values, off, max_evaluations, bar)
+    r = model.force(values) - record.F
+    J_p = _natural_jacobian(model, values, fitted, r + record.F, off)
+    bar.close()
+    unc = uncertainty(J_p, r, fitted)
+    if unc.no_influence:
+        # the data say nothing about these: back to their start values (within the bounds
+        # of the others), so the design does not carry a value the optimizer drifted to
+        for name in unc.no_influence:
+            lo, hi = parameter_bounds(name, values, off)
+            values[name] = min(max(start[name], lo), hi)
+        r = model.force(values) - record.F
+    bounds = {name: parameter_bounds(name, values, off) for name in fitted}
+    return PhysicalFit(fitted=fitted, values=values, start=start, bounds=bounds, uncertainty=unc,
+                       force=r + record.F, rms=float(np.sqrt(np.mean(r ** 2))), runs=model.runs,
+                       seconds=time.perf_counter() - t0, increment=increment,
+                       status=message, design=calibrated_design(design, values))
+
+
+def _solve(model: PathModel, record: RigRecord, fitted, start: dict, off, max_evaluations: int, bar):
+    """Bounded least squares of ``fitted`` from ``start`` (report units); (values, message)."""
+    from scipy.optimize import least_squares
+    coords = _coordinates(fitted, start, off)
+    cache: dict = {}
 
     def residual(theta):
         key = np.asarray(theta, float).tobytes()
         if key not in cache:
-            cache.clear() if len(cache) > 64 else None
+            if len(cache) > 64:
+                cache.clear()
             cache[key] = model.force(_values_of(theta, coords, start)) - record.F
             bar.update(1)
         return cache[key]
@@ -304,27 +341,11 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
             J[:, i] = (residual(t) - r0) / h
         return J
 
-    theta0 = np.array([c.start for c in coords])
-    sol = least_squares(residual, theta0, jac=jacobian, bounds=(lower, upper),
+    sol = least_squares(residual, np.array([c.start for c in coords]), jac=jacobian,
+                        bounds=(np.array([c.lower for c in coords]), np.array([c.upper for c in coords])),
                         x_scale=np.array([SCALE[c.kind] for c in coords]), method="trf",
                         ftol=1e-4, xtol=1e-4, gtol=1e-8, max_nfev=max_evaluations)
-    values = _values_of(sol.x, coords, start)
-    r = residual(sol.x)
-    J_p = _natural_jacobian(model, values, fitted, r + record.F, off)
-    bar.close()
-    unc = uncertainty(J_p, r, fitted)
-    if unc.no_influence:
-        # the data say nothing about these: back to their start values (within the bounds
-        # of the others), so the design does not carry a value the optimizer drifted to
-        for name in unc.no_influence:
-            lo, hi = parameter_bounds(name, values, off)
-            values[name] = min(max(start[name], lo), hi)
-        r = model.force(values) - record.F
-    bounds = {name: parameter_bounds(name, values, off) for name in fitted}
-    return PhysicalFit(fitted=fitted, values=values, start=start, bounds=bounds, uncertainty=unc,
-                       force=r + record.F, rms=float(np.sqrt(np.mean(r ** 2))), runs=model.runs,
-                       seconds=time.perf_counter() - t0, increment=increment,
-                       status=str(sol.message), design=calibrated_design(design, values))
+    return _values_of(sol.x, coords, start), str(sol.message)
 
 
 def _natural_jacobian(model: PathModel, values: dict, fitted, force, offset_bounds) -> np.ndarray:

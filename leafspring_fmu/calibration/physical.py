@@ -203,7 +203,8 @@ def _coordinates(fitted, start: dict, offset_bounds) -> list[_Coordinate]:
                                   math.log10(STICK_MAX), math.log10(k)))
     if "deflection_offset_mm" in fitted:
         lo, hi = offset_bounds[0] / MM, offset_bounds[1] / MM
-        coords.append(_Coordinate("deflection_offset_mm", "mm", lo, hi, min(max(0.0, lo), hi)))
+        coords.append(_Coordinate("deflection_offset_mm", "mm", lo, hi,
+                                  min(max(start["deflection_offset_mm"], lo), hi)))
     return coords
 
 
@@ -237,6 +238,7 @@ class PhysicalFit:
     increment: float              # m
     status: str
     design: object                # the calibrated Design
+    kept: tuple = ()              # fitted names without influence, put back to their start value
 
     def at_bound(self, name: str) -> bool:
         lo, hi = self.bounds[name]
@@ -253,7 +255,7 @@ class PhysicalFit:
                 s = sigma[name]
                 entry.update(sigma=None if not np.isfinite(s) else float(s),
                              lower=float(self.bounds[name][0]), upper=float(self.bounds[name][1]),
-                             at_bound=self.at_bound(name))
+                             at_bound=self.at_bound(name), kept_at_start=name in self.kept)
             params[name] = entry
         return {"parameters": params, "rms_force_error_N": self.rms,
                 "identifiability": self.uncertainty.as_dict(), "model_runs": self.runs,
@@ -301,18 +303,24 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
     J_p = _natural_jacobian(model, values, fitted, r + record.F, off)
     bar.close()
     unc = uncertainty(J_p, r, fitted)
+    reset = ()
     if unc.no_influence:
-        # the data say nothing about these: back to their start values (within the bounds
-        # of the others), so the design does not carry a value the optimizer drifted to
+        # the data say nothing about these here: back to their start values (within the
+        # bounds of the others) if that leaves the fit as good, so the design does not
+        # carry a value the optimizer drifted to
+        kept = dict(values)
         for name in unc.no_influence:
-            lo, hi = parameter_bounds(name, values, off)
-            values[name] = min(max(start[name], lo), hi)
-        r = model.force(values) - record.F
+            lo, hi = parameter_bounds(name, kept, off)
+            kept[name] = min(max(start[name], lo), hi)
+        r_kept = model.force(kept) - record.F
+        if r_kept @ r_kept <= (1.0 + 1e-6) * (r @ r):
+            values, r = kept, r_kept
+            reset = unc.no_influence
     bounds = {name: parameter_bounds(name, values, off) for name in fitted}
     return PhysicalFit(fitted=fitted, values=values, start=start, bounds=bounds, uncertainty=unc,
                        force=r + record.F, rms=float(np.sqrt(np.mean(r ** 2))), runs=model.runs,
                        seconds=time.perf_counter() - t0, increment=increment,
-                       status=message, design=calibrated_design(design, values))
+                       status=message, design=calibrated_design(design, values), kept=reset)
 
 
 def _solve(model: PathModel, record: RigRecord, fitted, start: dict, off, max_evaluations: int, bar):
@@ -348,24 +356,31 @@ def _solve(model: PathModel, record: RigRecord, fitted, start: dict, off, max_ev
     return _values_of(sol.x, coords, start), str(sol.message)
 
 
+PROBE = {"mu": 0.02, "log10": 0.05, "mm": 0.02}    # half-width of the final Jacobian's differences
+
+
 def _natural_jacobian(model: PathModel, values: dict, fitted, force, offset_bounds) -> np.ndarray:
-    """∂F/∂p (n, len(fitted)) in report units at ``values``, forward differences that
-    keep dynamic ≤ static (a static coefficient steps up, a dynamic one down)."""
+    """∂F/∂p (n, len(fitted)) in report units at ``values``: central differences over
+    ±PROBE (one-sided where a bound, e.g. dynamic ≤ static, leaves no room). The force is
+    a staircase in a static coefficient (a break-away moves by whole increments), so the
+    probe is wider than the optimizer's step: a secant over several stairs."""
     J = np.zeros((force.size, len(fitted)))
     for i, name in enumerate(fitted):
-        v = dict(values)
         lo, hi = parameter_bounds(name, values, offset_bounds)
         x = values[name]
         if name == "stick_stiffness_N_per_mm":
-            factor = 10.0 ** STEP["log10"]
-            h = x * (factor - 1.0) if x * factor <= hi else x * (1.0 / factor - 1.0)
+            f = 10.0 ** PROBE["log10"]
+            points = [p for p in (x / f, x * f) if lo <= p <= hi]
         else:
-            step = STEP["mm"] if name == "deflection_offset_mm" else STEP["mu"]
-            prefer_down = name.endswith("_dynamic")
-            down_ok, up_ok = x - step >= lo, x + step <= hi
-            h = -step if (prefer_down and down_ok) or not up_ok else step
-            if not (down_ok or up_ok):
-                continue                         # no room to probe: counted as no influence
-        v[name] = x + h
-        J[:, i] = (model.force(v) - force) / h
+            h = PROBE["mm"] if name == "deflection_offset_mm" else PROBE["mu"]
+            points = [p for p in (x - h, x + h) if lo - 1e-12 <= p <= hi + 1e-12]
+        if not points:
+            continue                             # no room to probe: counted as no influence
+        F = []
+        for p in points:
+            v = dict(values)
+            v[name] = p
+            F.append(model.force(v))
+        J[:, i] = ((F[1] - F[0]) / (points[1] - points[0]) if len(points) == 2
+                   else (F[0] - force) / (points[0] - x))
     return J

@@ -54,8 +54,8 @@ class Uncertainty:
 
     def statements(self) -> list[str]:
         """What the data cannot tell, in words (empty: every parameter is determined)."""
-        out = [f"{n}: no influence on the force (the data say nothing about it; kept at its "
-               f"start value)" for n in self.no_influence]
+        out = [f"{n}: no influence on the force near the fitted value (the test does not "
+               f"determine it)" for n in self.no_influence]
         out += [f"{a} and {b} cannot be told apart (correlation {r:+.3f}): only a combination "
                 f"of the two is determined" for a, b, r in self.indistinguishable]
         if self.condition_number > ILL_CONDITIONED:

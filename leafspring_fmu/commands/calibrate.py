@@ -101,7 +101,8 @@ def design_text(design, cal, test_name: str) -> str:
         if not p["fitted"]:
             note = f"not fitted (from {design.name})"
         elif p["sigma"] is None:
-            note = f"fitted, but the test does not determine it: kept at {p['value']:.4g} (start {p['start']:.4g})"
+            note = ("fitted, but the test does not determine it: kept at its start value" if p["kept_at_start"]
+                    else f"fitted, but the test does not determine it near {p['value']:.4g} (start {p['start']:.4g})")
         else:
             note = f"fitted: {p['value']:.4g} +- {p['sigma']:.2g} (start {p['start']:.4g})"
             if p["at_bound"]:
@@ -161,13 +162,16 @@ def execute(args) -> int:
           f"{phys['loading_history']}")
     print(parameter_table(phys))
     for line in fit.uncertainty.statements():
-        print("identifiability: " + line)
+        name = line.split(":")[0]
+        print("identifiability: " + line + (f"; kept at its start value {fit.values[name]:.4g}"
+                                            if name in fit.kept else ""))
     print(f"RMS force error: model {fit.rms:.1f} N, Fancher {cal.fancher.rms:.1f} N "
           f"({fit.runs} model runs, {fit.seconds:.1f} s)")
     fp = cal.fancher.parameters.report()
     sig = dict(zip(cal.fancher.uncertainty.names, cal.fancher.uncertainty.sigma))
-    print("Fancher envelope: " + ", ".join(f"{k} = {v:.4g}" + (f" +- {sig[k]:.2g}" if k in sig else "")
-                                           for k, v in fp.items()))
+    print("Fancher envelope: " + ", ".join(
+        f"{k} = {v:.4g}" + ((f" +- {sig[k]:.2g}" if np.isfinite(sig[k]) else " (not determined)")
+                            if k in sig else "") for k, v in fp.items()))
     if cal.loops:
         print(loops_table(cal.loops))
     else:

@@ -245,14 +245,16 @@ def test_calibrate_command_writes_design_plot_and_json(two_amplitudes, tmp_path,
     csv = write_record(tmp_path / "test.csv", record.z + 0.5 * MM, record.F, record.t)
     out = tmp_path / "out"
     code = main(["calibrate", "taper-4leaf", str(csv), "--out", str(out), "--json", "--increment-mm", "1",
-                 "--parameters", "interleaf_dynamic,shackle_dynamic,deflection_offset_mm"])
+                 "--parameters", "interleaf_static,interleaf_dynamic,shackle_dynamic,deflection_offset_mm"])
     assert code == 0
     report = json.loads(capsys.readouterr().out)
     assert report == json.loads((out / "calibration.json").read_text())
     p = report["physical"]["parameters"]
     assert p["deflection_offset_mm"]["value"] == pytest.approx(-0.5, abs=0.03)
     assert p["interleaf_dynamic"]["value"] == pytest.approx(0.20, abs=0.01)
-    assert p["interleaf_static"]["fitted"] is False and p["interleaf_static"]["value"] == 0.25
+    assert p["shackle_static"]["fitted"] is False and p["shackle_static"]["value"] == 0.4
+    assert p["interleaf_static"]["fitted"] is True           # so the fit had two stages: the
+    # offset of the first must carry into the second
     assert report["physical"]["loading_history"] == physical.HISTORY
     assert set(report["fancher"]["parameters"]) >= set(fancher.NAMES)
     assert [round(e["amplitude_mm"]) for e in report["loops"]] == [5, 20]

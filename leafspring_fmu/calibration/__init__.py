@@ -48,13 +48,14 @@ def loop_table(record: RigRecord, model_force, envelope_force, offset: float = 0
                  "rows": [cy.start + 1, cy.stop + 1]}
         for key, z, F in (("measured", record.z, record.F), ("model", record.z + offset, model_force),
                           ("fancher", record.z, envelope_force)):
-            m = rig.loop_metrics(np.asarray(z)[sl], np.asarray(F)[sl])
-            entry[key] = {"loop_area_J": m.loop_area, "dynamic_rate_N_per_mm": m.dynamic_rate * MM}
+            zz, FF = np.asarray(z)[sl], np.asarray(F)[sl]
+            entry[key] = {"loop_area_J": rig.loop_area(zz, FF), "dynamic_rate_N_per_mm": rig.dynamic_rate(zz, FF) * MM}
         for key in ("model", "fancher"):
-            entry[key]["loop_area_error_percent"] = 100.0 * (entry[key]["loop_area_J"] /
-                                                             entry["measured"]["loop_area_J"] - 1.0)
-            entry[key]["dynamic_rate_error_percent"] = 100.0 * (entry[key]["dynamic_rate_N_per_mm"] /
-                                                                entry["measured"]["dynamic_rate_N_per_mm"] - 1.0)
+            for metric, error in (("loop_area_J", "loop_area_error_percent"),
+                                  ("dynamic_rate_N_per_mm", "dynamic_rate_error_percent")):
+                measured = entry["measured"][metric]
+                entry[key][error] = (100.0 * (entry[key][metric] / measured - 1.0)
+                                     if measured != 0.0 else None)
         rows.append(entry)
     return rows
 

@@ -23,17 +23,18 @@ fitted: the dynamic value in [0, ``MU_MAX``] and the static excess μ_s − μ_d
 [0, ``MU_MAX``], so a static coefficient the data do not see has its own zero column
 and does not drift with the dynamic one), stick stiffness in
 [``STICK_MIN``, ``STICK_MAX``] (fitted as its log10), offset in ±``OFFSET_MAX``.
-The Jacobian is by forward differences of fixed steps (``STEP``): the force is only
-piecewise smooth in the coefficients (a contact breaks away one increment earlier or
-later), so a step much smaller than these would see the jumps, not the trend.
+The fit has two stages: the dynamic coefficients and the offset first (the force is
+smooth in them), then every asked parameter from there. The optimizer's Jacobian is by
+forward differences of fixed steps (``STEP``): the force is only piecewise smooth in the
+coefficients (a contact breaks away one increment earlier or later), so a step much
+smaller than these would see the jumps, not the trend. The Jacobian the uncertainty is
+computed from is by central differences over ±``PROBE``, in the reported parameters.
 """
 from __future__ import annotations
 
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Optional
-
 import numpy as np
 
 from .record import REVERSAL_TOLERANCE, RigRecord, turning_points
@@ -326,7 +327,9 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
 def _solve(model: PathModel, record: RigRecord, fitted, start: dict, off, max_evaluations: int, bar):
     """Bounded least squares of ``fitted`` from ``start`` (report units); (values, message)."""
     from scipy.optimize import least_squares
-    coords = _coordinates(fitted, start, off)
+    coords = [c for c in _coordinates(fitted, start, off) if c.upper > c.lower]   # no room: held
+    if not coords:
+        return dict(start), "no parameter has room between its bounds"
     cache: dict = {}
 
     def residual(theta):

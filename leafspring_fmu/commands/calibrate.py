@@ -70,9 +70,9 @@ def loops_table(loops: list[dict]) -> str:
     from .rig import _rows_table
     rows = [[f"{e['amplitude_mm']:.2f}", f"{e['mean_deflection_mm']:.2f}",
              f"{e['measured']['loop_area_J']:.2f}", f"{e['model']['loop_area_J']:.2f}",
-             f"{e['model']['loop_area_error_percent']:+.1f}", f"{e['fancher']['loop_area_J']:.2f}",
+             _fmt(e['model']['loop_area_error_percent'], "+.1f"), f"{e['fancher']['loop_area_J']:.2f}",
              f"{e['measured']['dynamic_rate_N_per_mm']:.1f}", f"{e['model']['dynamic_rate_N_per_mm']:.1f}",
-             f"{e['model']['dynamic_rate_error_percent']:+.2f}", f"{e['fancher']['dynamic_rate_N_per_mm']:.1f}"]
+             _fmt(e['model']['dynamic_rate_error_percent'], "+.2f"), f"{e['fancher']['dynamic_rate_N_per_mm']:.1f}"]
             for e in loops]
     return _rows_table(["amplitude_mm", "mean_mm", "area_meas_J", "area_model_J", "err_%", "area_fancher_J",
                         "rate_meas_N_per_mm", "rate_model_N_per_mm", "err_%", "rate_fancher_N_per_mm"], rows)

@@ -260,7 +260,7 @@ class PhysicalFit:
             params[name] = entry
         return {"parameters": params, "rms_force_error_N": self.rms,
                 "identifiability": self.uncertainty.as_dict(), "model_runs": self.runs,
-                "seconds": self.seconds, "increment_mm": self.increment / MM,
+                "fit_time_s": self.seconds, "increment_mm": self.increment / MM,
                 "optimizer_status": self.status, "loading_history": HISTORY}
 
 

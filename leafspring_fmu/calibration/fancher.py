@@ -11,10 +11,10 @@ and on every monotone leg, from the last reversal (z_r, F_r) on,
 
     F(z) = F_env(z) + (F_r − F_env(z_r)) · exp(−|z − z_r| / β)
 
-with F_env the envelope of the leg's direction and β the decay length. This is the
-closed form in the deflection since the last reversal (step-size independent; Fancher's
-incremental F_i = F_env + (F_{i−1} − F_env) e^{−|Δz|/β} tends to it only for small
-steps). The force is continuous at each reversal. Loading history: the spring comes
+with F_env the envelope of the leg's direction and β the decay length: the closed form
+in the deflection since the last reversal (sample to sample, the deviation D = F − F_env
+decays as D_i = D_{i−1}·exp(−|z_i − z_{i−1}|/β), which chains to it exactly, so the
+result does not depend on the sampling). The force is continuous at each reversal. Loading history: the spring comes
 from its free shape, so the record starts on the loading envelope, F_r = F_up(z_0).
 
 Reversals are the turning points of ``record.turning_points``. SI inside (m, N, N/m).

@@ -22,7 +22,7 @@ def _history(rng, n, smooth):
 
 def main() -> None:
     from leafspring_fmu import durability as D
-    from vehicle_demo.commands.durability import AxleRun, Case, analyse_case
+    from vehicle_demo.campaign import AxleRun, Case, analyse_case
     rng = np.random.default_rng(1)
     n = 60001
     for smooth in (5, 50):

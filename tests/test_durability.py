@@ -340,7 +340,7 @@ def test_fatigue_command_json_matches_hand_damage(tmp_path, capsys):
 def synthetic_run(case, dt=2e-3, seed=0):
     """Histories shaped like a half-truck run: static stress plus a response whose size
     follows the road roughness, which is 6x larger on the second half of the road."""
-    from vehicle_demo.commands.durability import AxleRun
+    from vehicle_demo.campaign import AxleRun
     from vehicle_demo.roads import RoadProfile
     rng = np.random.default_rng(seed)
     n = int(round(case.duration_s / dt)) + 1
@@ -364,7 +364,7 @@ def synthetic_run(case, dt=2e-3, seed=0):
 
 def synthetic_runner(case, out_root):
     """Picklable case runner on synthetic histories (stands in for the half-truck run)."""
-    from vehicle_demo.commands.durability import analyse_case
+    from vehicle_demo.campaign import analyse_case
     t, axles, road = synthetic_run(case, seed=case.seed)
     folder = Path(out_root) / case.name
     analyse_case(case, t, axles, folder, road)
@@ -374,7 +374,7 @@ def synthetic_runner(case, out_root):
 def test_case_analysis_files_and_numbers(tmp_path):
     import csv as _csv
     import rainflow
-    from vehicle_demo.commands.durability import Case, analyse_case
+    from vehicle_demo.campaign import Case, analyse_case
     case = Case(duration_s=20.0, speed_kmh=36.0, segment_length_m=50.0)       # 200 m, 4 segments
     t, axles, road = synthetic_run(case)
     summary = analyse_case(case, t, axles, tmp_path, road)
@@ -412,7 +412,7 @@ def test_case_analysis_files_and_numbers(tmp_path):
 
 
 def test_segment_starts_cover_the_distance_without_slivers():
-    from vehicle_demo.commands.durability import segment_starts
+    from vehicle_demo.campaign import segment_starts
     assert segment_starts(60 / 3.6 * 60, 100.0).tolist() == [0, 100, 200, 300, 400, 500, 600,
                                                               700, 800, 900]   # 1000.0000000000001 m
     assert segment_starts(250.0, 100.0).tolist() == [0, 100, 200]
@@ -424,7 +424,7 @@ def test_campaign_takes_any_executor_and_writes_the_combined_summary(tmp_path):
     # exercised by the CLI campaign test below)
     import csv as _csv
     from concurrent.futures import ThreadPoolExecutor
-    from vehicle_demo.commands.durability import Case, run_campaign
+    from vehicle_demo.campaign import Case, run_campaign
     cases = [Case(road_class=c, duration_s=4.0, speed_kmh=36.0, segment_length_m=20.0, seed=s)
              for c, s in (("B", 1), ("D", 2))]
     with ThreadPoolExecutor(2) as pool:
@@ -442,7 +442,7 @@ def test_campaign_takes_any_executor_and_writes_the_combined_summary(tmp_path):
 
 
 def test_case_rejects_bad_values():
-    from vehicle_demo.commands.durability import Case
+    from vehicle_demo.campaign import Case
     with pytest.raises(ValueError, match="road_class = 'Z': allowed A ... H.*speed_kmh = -5"):
         Case(road_class="Z", speed_kmh=-5)
 
@@ -465,7 +465,7 @@ def test_half_truck_hot_spot_has_its_largest_cycles_where_the_road_is_roughest(t
     # 60 s at 60 km/h (1 km: 500 m of class A, then class C, whose PSD is 16x larger),
     # about 2 min here. (A 2 ms step makes the coupling diverge; on class D at 72 km/h the
     # front spring tops out in rebound and the FMU discards.)
-    from vehicle_demo.commands.durability import Case, analyse_case, simulate
+    from vehicle_demo.campaign import Case, analyse_case, simulate
     case = Case(duration_s=60.0, speed_kmh=60.0, segment_length_m=100.0,
                 fmu_dir=str(tmp_path / "fmu"))
     x0 = 4.8                                      # cosim default: front axle starts at the wheelbase

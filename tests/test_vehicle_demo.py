@@ -172,7 +172,7 @@ def test_degressive_damper_and_tyre_lift_off():
 
 
 def test_dynamic_rate_of_a_frictional_loop_with_settling_drift():
-    from vehicle_demo.commands.compare import dynamic_rate
+    from vehicle_demo.campaign import dynamic_rate
     t = np.arange(0.0, 6.0, 1e-3)
     drift = 0.002 * t                                            # slow settling (m)
     z = 0.05 + 0.01 * np.sin(2 * np.pi * 2.0 * t) + drift

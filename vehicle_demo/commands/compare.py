@@ -6,22 +6,23 @@ leaves, more friction) — over road classes (at a reference speed) and speeds (
 reference class). Table (CSV + printed) and figure: seat a_w and the dynamic rate each
 front spring shows in the vehicle (least-squares slope of Fz over z, and the paper's
 diagonal rate through the record's extreme points, ``leafspring_fmu.rig.dynamic_rate``)
-against its static tangent rate at the ride height. The rear spring is the same in every run.
+against its static tangent rate at the ride height. The rear spring is the same in every
+run. Each run is a ``campaign.CompareRun``: one after another here by default, in a
+local process pool with ``--workers N``, or as Dask tasks with ``--scheduler ADDRESS``.
+
+Exit codes: 0 done, 1 a run failed (the table holds the others), 2 bad input, 130
+interrupted.
 """
 from __future__ import annotations
 
 import csv
 import sys
-import tempfile
 from pathlib import Path
 
-import numpy as np
-
+from ..campaign import FRICTIONLESS, NOMINAL_PAYLOAD_KG, CompareRun, compare_row
 from ..roads import ISO8608_GD_N0
-from . import run_cosimulation
+from .durability import add_engine_arguments, run_campaign_command
 from .ride import RUN_IN_S
-
-FRICTIONLESS = {f"friction.{a}.{b}": 0.0 for a in ("interleaf", "shackle") for b in ("static", "dynamic")}
 
 
 def configure_parser(parser):
@@ -34,39 +35,32 @@ def configure_parser(parser):
     parser.add_argument("--duration-s", type=float, default=6.0,
                         help="simulated time per run (s, default 6; the first 2 s are run-in)")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--payload-kg", type=float, default=NOMINAL_PAYLOAD_KG,
+                        help=f"payload on the truck's body (kg, default {NOMINAL_PAYLOAD_KG:g}: laden)")
     parser.add_argument("--taper-design", default="taper-4leaf")
     parser.add_argument("--multileaf-design", default="multileaf-8")
     parser.add_argument("--rear-design", default="taper-rear")
     parser.add_argument("--out", default="vehicle_demo_out")
-    parser.add_argument("--fmu-dir", default=None)
+    parser.add_argument("--fmu-dir", default=None, help="reuse/keep built FMUs here (default OUT/fmu)")
     parser.add_argument("--no-progress", action="store_true")
+    add_engine_arguments(parser, "parallel processes (default 0: one run after another in this "
+                                 "process)")
+    parser.set_defaults(workers=0)
 
 
-def dynamic_rate(z, fz, fs: float, window_s: float = 1.0) -> float:
-    """Least-squares slope dFz/dz (N/m) of a force–deflection history sampled at ``fs``
-    (Hz), after removing the ``window_s`` moving average from both: the rate of the
-    vibration, not of the slow settling of a frictional spring into its hysteresis band."""
-    n = max(1, int(round(window_s * fs)))
-    kernel = np.ones(n) / n
-
-    def fluctuation(x):
-        x = np.asarray(x, float)
-        return (x - np.convolve(x, kernel, mode="same"))[n:-n]
-
-    dz, df = fluctuation(z), fluctuation(fz)
-    if dz.size < 2:
-        raise ValueError(f"history of {len(z) / fs:g} s is too short for a {window_s:g} s moving average")
-    return float(np.dot(dz, df) / np.dot(dz, dz))
+def runs_from_args(args) -> list[CompareRun]:
+    """Every (front spring, road class, speed) run of the comparison."""
+    springs = [(f"{args.taper_design}", args.taper_design, ()),
+               (f"{args.taper_design} frictionless", args.taper_design, tuple(FRICTIONLESS.items())),
+               (f"{args.multileaf_design}", args.multileaf_design, ())]
+    cases = list(dict.fromkeys([(c, args.ref_speed_kmh) for c in args.road_classes]
+                               + [(args.ref_class, v) for v in args.speeds_kmh]))
+    return [CompareRun(label, design, road_class, speed_kmh, args.duration_s, args.ref_class,
+                       args.ref_speed_kmh, params, args.rear_design, args.seed, args.payload_kg)
+            for label, design, params in springs for road_class, speed_kmh in cases]
 
 
 def execute(args) -> int:
-    status, failed = run_cosimulation("compare", _compare, args)
-    return status if failed is None else failed
-
-
-def _compare(args) -> int:
-    from leafspring_fmu import rig
-    from .. import comfort, cosim, vehicles
     from ..report import compare_figure
     if not RUN_IN_S + 1.0 <= args.duration_s <= 600:
         print(f"compare: --duration-s {args.duration_s:g}: allowed [{RUN_IN_S + 1:g}, 600] s", file=sys.stderr)
@@ -75,44 +69,16 @@ def _compare(args) -> int:
     if bad:
         print(f"compare: speed(s) {bad} km/h: allowed (0, 150]", file=sys.stderr)
         return 2
-    springs = [(f"{args.taper_design}", args.taper_design, None),
-               (f"{args.taper_design} frictionless", args.taper_design, FRICTIONLESS),
-               (f"{args.multileaf_design}", args.multileaf_design, None)]
-    cases = list(dict.fromkeys([(c, args.ref_speed_kmh) for c in args.road_classes]
-                               + [(args.ref_class, v) for v in args.speeds_kmh]))
+    if not args.payload_kg >= 0:
+        print(f"compare: --payload-kg {args.payload_kg:g}: must be >= 0", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="vehicle_demo_fmu_") as tmp:
-        paths = cosim.build_fmus([args.taper_design, args.multileaf_design, args.rear_design],
-                                 args.fmu_dir or tmp)
-        for label, design, params in springs:
-            model = vehicles.half_truck(design, args.rear_design)
-            static_z = None
-            for road_class, speed_kmh in cases:
-                speed = speed_kmh / 3.6
-                road = cosim.standard_road(road_class, speed, args.duration_s, args.seed)
-                res = cosim.simulate(model, road, speed, args.duration_s,
-                                     {"front": paths[design], "rear": paths[args.rear_design]},
-                                     parameters={"front": params} if params else None,
-                                     static_z=static_z, progress=not args.no_progress,
-                                     label=f"{label}, class {road_class}, {speed_kmh:g} km/h")
-                static_z = res.static_deflection_m
-                i0 = int(round(RUN_IN_S * res.fs))
-                s = res.springs["front"]
-                m_seat = comfort.metrics(res.vehicle["a_seat_m_s2"], res.fs, "Wk", RUN_IN_S)
-                m_floor = comfort.metrics(res.vehicle["a_floor_m_s2"], res.fs, "Wk", RUN_IN_S)
-                rows.append(dict(
-                    spring=label, road_class=road_class, speed_kmh=speed_kmh,
-                    ref_class=args.ref_class, ref_speed_kmh=args.ref_speed_kmh,
-                    a_w_seat_m_s2=m_seat.a_w, vdv_seat_m_s1_75=m_seat.vdv, a_w_floor_m_s2=m_floor.a_w,
-                    k_dyn_front_N_per_mm=dynamic_rate(s["z"][i0:], s["Fz"][i0:], res.fs) * 1e-3,
-                    k_diagonal_front_N_per_mm=rig.dynamic_rate(s["z"][i0:], s["Fz"][i0:]) * 1e-3,
-                    k_static_front_N_per_mm=s["stiffness"][0] * 1e-3,
-                    z_rms_front_mm=float(np.std(s["z"][i0:]) * 1e3),
-                    energy_dissipated_front_J=float(s["energy.dissipated"][-1] - s["energy.dissipated"][i0]),
-                    stress_max_front_MPa=float(np.max(s["stress.max"][i0:]) * 1e-6),
-                    static_deflection_front_mm=res.static_deflection_m["front"] * 1e3))
+    status, outcomes = run_campaign_command("compare", runs_from_args(args), args, compare_row,
+                                            lambda o: None, progress=not args.no_progress)
+    rows = [dict(o.summary, worker=o.worker) for o in (outcomes or {}).values() if o.status == "ok"]
+    if not rows:
+        return status or 1
     table = out / "compare.csv"
     with table.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -126,4 +92,4 @@ def _compare(args) -> int:
               f"{r['a_w_floor_m_s2']:>10.3f}{r['k_dyn_front_N_per_mm']:>12.0f}"
               f"{r['k_static_front_N_per_mm']:>12.0f}{r['z_rms_front_mm']:>10.2f}")
     print(f"written: {table}, {fig}")
-    return 0
+    return status

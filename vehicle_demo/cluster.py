@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import signal
 import threading
 from typing import Optional
 
@@ -48,9 +49,7 @@ class DaskEngine(Engine):
         self._cluster = None
         if client is None:
             if scheduler == "local":
-                self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                                             threads_per_worker=1, processes=True,
-                                             dashboard_address=None)
+                self._cluster = _local_cluster(workers or os.cpu_count() or 1)
                 client = Client(self._cluster)
             else:
                 client = Client(scheduler, timeout="30s")
@@ -72,3 +71,17 @@ class DaskEngine(Engine):
             self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def _local_cluster(n_workers: int) -> LocalCluster:
+    """A LocalCluster whose processes ignore Ctrl-C (they inherit the ignored SIGINT of
+    their start): the terminal's Ctrl-C reaches the whole process group, and the client
+    alone is to answer it, by cancelling the tasks and closing the cluster."""
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)

@@ -243,16 +243,17 @@ class LocalPool(Engine):
             return self._pool.submit(fn, *args)
 
     def abort(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
         terminate = getattr(self._pool, "terminate_workers", None)      # Python >= 3.14
         if terminate is not None:
             terminate()
-        else:       # before 3.14 the pool's processes are only reachable here
+        else:       # before 3.14 the processes are only reachable here (shutdown forgets them)
             for process in list((getattr(self._pool, "_processes", None) or {}).values()):
                 process.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._aborted = True
 
     def close(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool.shutdown(wait=not getattr(self, "_aborted", False), cancel_futures=True)
 
 
 class ExecutorEngine(Engine):

@@ -573,7 +573,7 @@ def _result_of(fut: cf.Future, name: str) -> TaskResult:
     result that could not be sent) as a failed result."""
     try:
         return fut.result()
-    except BaseException as exc:            # CancelledError is a BaseException
+    except BaseException as exc:            # asyncio.CancelledError (Dask) is a BaseException
         if isinstance(exc, KeyboardInterrupt):
             raise
         return TaskResult(name, "unknown", 0.0, error=f"{type(exc).__name__}: {exc}")

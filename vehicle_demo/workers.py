@@ -32,6 +32,7 @@ from typing import Mapping, Optional
 WARM_UP_DEFLECTION = 1e-3        # m: the warm-up instance's installed deflection
 SETUP_TIMEOUT_S = 3600.0         # a task waits this long for its worker's preparation (a cold
                                  # compile of the kernels takes about a minute)
+SETUP_START_S = 60.0             # ... and this long for the preparation to begin at all
 
 
 class WorkerSetupError(RuntimeError):
@@ -110,7 +111,7 @@ def worker_fmus(ref) -> _Prepared:
     (prepared here if not yet)."""
     if isinstance(ref, SpringFmus):
         return prepare_worker(ref)
-    deadline = time.monotonic() + SETUP_TIMEOUT_S
+    deadline = time.monotonic() + SETUP_START_S
     while True:
         with _LOCK:
             entry = _PREPARED.get(ref)

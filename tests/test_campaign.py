@@ -183,3 +183,22 @@ def test_interrupt_cancels_the_unfinished_cases_and_writes_what_finished(tmp_pat
 
 def _n_tasks(dask_scheduler):
     return len(dask_scheduler.tasks)
+
+
+def dying_runner(case, out_root):
+    """The case named "dies" ends its process on its first attempt (no exception: the
+    process is gone, as after a crash in compiled code)."""
+    import os
+    marker = Path(case.fmu_dir) / f"{case.name}.died"
+    if case.name == "dies" and not marker.exists():
+        marker.touch()
+        os._exit(3)
+    return flaky_runner(case, out_root)
+
+
+def test_a_pool_process_that_dies_costs_an_attempt_and_the_pool_is_replaced(tmp_path):
+    cases = _cases(tmp_path, ["dies", "ok1"])
+    got = run_cases(cases, tmp_path / "out", dying_runner, workers=1, progress=False)
+    assert [got[c.name].status for c in cases] == ["ok", "ok"]
+    assert got["dies"].errors[0].startswith("BrokenProcessPool") and len(got["dies"].workers) == 2
+    assert got["dies"].workers[1].startswith("local-pid-")

@@ -55,9 +55,13 @@ class DaskEngine(Engine):
                 client = Client(scheduler, timeout="30s")
         self.client = client
         self.description = f"dask {client.scheduler.address}"
-        if fmus is not None:
-            client.register_plugin(PrepareFmus(fmus), name=f"vehicle_demo_fmus_{fmus.digest[:16]}")
-            self.fmu_ref = fmus.digest
+        try:
+            if fmus is not None:
+                client.register_plugin(PrepareFmus(fmus), name=f"vehicle_demo_fmus_{fmus.digest[:16]}")
+                self.fmu_ref = fmus.digest
+        except BaseException:
+            self.close()
+            raise
         self._executor = client.get_executor(pure=False)
 
     def submit(self, fn, *args) -> cf.Future:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vehicle_demo import campaign, vehicles
+from vehicle_demo import vehicles
 from vehicle_demo.campaign import Case, run_cases
 
 distributed = pytest.importorskip("distributed")
@@ -24,7 +24,7 @@ G = vehicles.GRAVITY
 def test_payload_moves_the_axle_loads_by_the_lever_rule():
     # 8 t nominal -> 2 t: 6 t come off at 3.6 m behind the front axle (1.2 m ahead of the
     # rear one on the 4.8 m wheelbase): the front loses 6 t * 1.2 / 4.8, the rear the rest.
-    laden, light = campaign.payload_truck(), campaign.payload_truck(2000.0)
+    laden, light = vehicles.payload_truck(), vehicles.payload_truck(2000.0)
     assert laden == vehicles.half_truck()                    # nominal: the default truck itself
     drop = laden.static_loads() - light.static_loads()
     np.testing.assert_allclose(drop, [6000 * G * 1.2 / 4.8, 6000 * G * 3.6 / 4.8], rtol=1e-12)
@@ -105,7 +105,7 @@ def test_cluster_campaign_gives_the_serial_numbers_names_its_workers_and_reports
     row = np.loadtxt(tmp_path / "dask" / good[1].name / "channels.csv", delimiter=",", skiprows=1,
                      max_rows=1)
     header = (tmp_path / "dask" / good[1].name / "channels.csv").read_text().splitlines()[0].split(",")
-    front = campaign.payload_truck(2000.0).static_loads()[0] / 2
+    front = vehicles.payload_truck(2000.0).static_loads()[0] / 2
     assert row[header.index("front_seat_Fz_N")] == pytest.approx(front, rel=2e-3)
     # each worker warmed its FMUs once, before its cases: one prepared set per process
     assert set(doc["workers"]) <= workers and all("numba kernels" in w for w in doc["workers"].values())

@@ -32,41 +32,6 @@ MPA = 1e6
 N_BINS = 32              # rainflow matrix bins per axis
 N_LEVELS = 64            # level-crossing levels
 
-# Payload of the default truck (vehicles.half_truck): its 14 t sprung mass is taken as
-# 6 t of frame, cab and body plus NOMINAL_PAYLOAD_KG of load (ASSUMPTION: an 18 t rigid
-# truck's kerb weight is about 8 t with the 2.1 t of axles). The payload is a uniform
-# block of PAYLOAD_LENGTH_M whose centroid is PAYLOAD_BEHIND_FRONT_M behind the front
-# axle (ASSUMPTION: a box body from behind the cab over the rear axle), so a quarter of
-# it goes to the front axle.
-NOMINAL_PAYLOAD_KG = 8000.0
-PAYLOAD_BEHIND_FRONT_M = 3.6
-PAYLOAD_LENGTH_M = 6.0
-
-
-# --------------------------------------------------------------------------- the truck
-
-def payload_truck(payload_kg: float = NOMINAL_PAYLOAD_KG, front_design: str = vehicles.FRONT_SPRING,
-                  rear_design: str = vehicles.REAR_SPRING) -> vehicles.Vehicle:
-    """The default half truck carrying ``payload_kg`` instead of the nominal payload.
-
-    The payload difference dm sits at x_p (m ahead of the default CG); the body's CG
-    moves forward by s = dm x_p / (m + dm), every body position (axles, seat) is
-    measured from the new CG, and the pitch inertia about it is
-    I + m s² + dm ((x_p - s)² + L²/12) (parallel axes; the block's own inertia L²/12).
-    At the nominal payload the default truck itself is returned.
-    """
-    truck = vehicles.half_truck(front_design, rear_design)
-    dm = float(payload_kg) - NOMINAL_PAYLOAD_KG
-    if dm == 0.0:
-        return truck
-    m, x_p = truck.body_mass, truck.axles[0].x - PAYLOAD_BEHIND_FRONT_M
-    s = dm * x_p / (m + dm)
-    inertia = (truck.pitch_inertia + m * s * s
-               + dm * ((x_p - s) ** 2 + PAYLOAD_LENGTH_M ** 2 / 12.0))
-    return replace(truck, body_mass=m + dm, pitch_inertia=inertia,
-                   axles=tuple(replace(a, x=a.x - s) for a in truck.axles),
-                   seat=replace(truck.seat, x=truck.seat.x - s))
-
 
 # --------------------------------------------------------------------------- a case
 
@@ -77,7 +42,7 @@ class Case:
     speed_kmh: float = 60.0
     duration_s: float = 60.0
     seed: int = 1
-    payload_kg: float = NOMINAL_PAYLOAD_KG
+    payload_kg: float = vehicles.NOMINAL_PAYLOAD_KG
     segment_length_m: float = 100.0
     mean_correction: str = "goodman"
     reference_cycles: float = 1e6
@@ -99,7 +64,7 @@ class Case:
                 problems.append(f"{key} = {getattr(self, key)!r}: must be > 0")
         if not self.payload_kg >= 0:
             problems.append(f"payload_kg = {self.payload_kg!r}: must be >= 0 (nominal "
-                            f"{NOMINAL_PAYLOAD_KG:g} kg)")
+                            f"{vehicles.NOMINAL_PAYLOAD_KG:g} kg)")
         if self.mean_correction not in MEAN_CORRECTIONS:
             problems.append(f"mean_correction = {self.mean_correction!r}: allowed "
                             f"{', '.join(MEAN_CORRECTIONS)}")
@@ -108,7 +73,7 @@ class Case:
         if problems:
             raise ValueError("invalid durability case: " + "; ".join(problems))
         if not self.name:
-            payload = ("" if self.payload_kg == NOMINAL_PAYLOAD_KG
+            payload = ("" if self.payload_kg == vehicles.NOMINAL_PAYLOAD_KG
                        else f"_payload{self.payload_kg:g}kg")
             object.__setattr__(self, "name", f"class{self.road_class}_{self.speed_kmh:g}kmh_"
                                              f"{self.duration_s:g}s_seed{self.seed}{payload}")
@@ -302,7 +267,7 @@ def simulate(case: Case, road=None, progress: bool = False):
     from vehicle_demo import cosim
     if road is None:
         road = cosim.standard_road(case.road_class, case.speed, case.duration_s, case.seed)
-    model = payload_truck(case.payload_kg, case.front_design, case.rear_design)
+    model = vehicles.payload_truck(case.payload_kg, case.front_design, case.rear_design)
     with tempfile.TemporaryDirectory(prefix="vehicle_demo_fmu_") as tmp:
         paths = cosim.build_fmus(case.designs, case.fmu_dir or tmp)
         result = cosim.simulate(model, road, case.speed, case.duration_s,
@@ -342,7 +307,7 @@ class CompareRun:
     parameters: tuple = ()                  # ((name, value), ...): hashable, picklable
     rear_design: str = "taper-rear"
     seed: int = 1
-    payload_kg: float = NOMINAL_PAYLOAD_KG
+    payload_kg: float = vehicles.NOMINAL_PAYLOAD_KG
     fmu_dir: str = ""
 
     @property
@@ -362,7 +327,7 @@ def compare_row(run: CompareRun, workdir=None, progress: bool = False) -> dict:
     from leafspring_fmu import rig
     from . import comfort, cosim
     from .commands.ride import RUN_IN_S
-    model = payload_truck(run.payload_kg, run.design, run.rear_design)
+    model = vehicles.payload_truck(run.payload_kg, run.design, run.rear_design)
     speed = run.speed_kmh / 3.6
     road = cosim.standard_road(run.road_class, speed, run.duration_s, run.seed)
     with tempfile.TemporaryDirectory(prefix="vehicle_demo_fmu_") as tmp:

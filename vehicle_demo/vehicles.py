@@ -28,6 +28,16 @@ import numpy as np
 
 GRAVITY = 9.80665          # m/s²
 
+# Payload of the default truck (half_truck): its 14 t sprung mass is taken as
+# 6 t of frame, cab and body plus NOMINAL_PAYLOAD_KG of load (ASSUMPTION: an 18 t rigid
+# truck's kerb weight is about 8 t with the 2.1 t of axles). The payload is a uniform
+# block of PAYLOAD_LENGTH_M whose centroid is PAYLOAD_BEHIND_FRONT_M behind the front
+# axle (ASSUMPTION: a box body from behind the cab over the rear axle), so a quarter of
+# it goes to the front axle.
+NOMINAL_PAYLOAD_KG = 8000.0
+PAYLOAD_BEHIND_FRONT_M = 3.6
+PAYLOAD_LENGTH_M = 6.0
+
 
 @dataclass(frozen=True)
 class Tyre:
@@ -301,6 +311,29 @@ def half_truck(front_spring: str = FRONT_SPRING, rear_spring: str = REAR_SPRING,
     """The default laden two-axle truck in the pitch plane."""
     return Vehicle("half truck", SPRUNG_MASS, PITCH_INERTIA,
                    (front_axle(front_spring), rear_axle(rear_spring)), seat)
+
+
+def payload_truck(payload_kg: float = NOMINAL_PAYLOAD_KG, front_design: str = FRONT_SPRING,
+                  rear_design: str = REAR_SPRING) -> Vehicle:
+    """The default half truck carrying ``payload_kg`` instead of the nominal payload.
+
+    The payload difference dm sits at x_p (m ahead of the default CG); the body's CG
+    moves forward by s = dm x_p / (m + dm), every body position (axles, seat) is
+    measured from the new CG, and the pitch inertia about it is
+    I + m s² + dm ((x_p - s)² + L²/12) (parallel axes; the block's own inertia L²/12).
+    At the nominal payload the default truck itself is returned.
+    """
+    truck = half_truck(front_design, rear_design)
+    dm = float(payload_kg) - NOMINAL_PAYLOAD_KG
+    if dm == 0.0:
+        return truck
+    m, x_p = truck.body_mass, truck.axles[0].x - PAYLOAD_BEHIND_FRONT_M
+    s = dm * x_p / (m + dm)
+    inertia = (truck.pitch_inertia + m * s * s
+               + dm * ((x_p - s) ** 2 + PAYLOAD_LENGTH_M ** 2 / 12.0))
+    return replace(truck, body_mass=m + dm, pitch_inertia=inertia,
+                   axles=tuple(replace(a, x=a.x - s) for a in truck.axles),
+                   seat=replace(truck.seat, x=truck.seat.x - s))
 
 
 def quarter_truck(spring: str = FRONT_SPRING, seat: Seat = Seat()) -> Vehicle:

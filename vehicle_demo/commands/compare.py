@@ -19,9 +19,10 @@ import csv
 import sys
 from pathlib import Path
 
-from ..campaign import FRICTIONLESS, NOMINAL_PAYLOAD_KG, CompareRun, compare_row
+from ..campaign import FRICTIONLESS, CompareRun, compare_row
+from ..vehicles import NOMINAL_PAYLOAD_KG
 from ..roads import ISO8608_GD_N0
-from .durability import add_engine_arguments, run_campaign_command
+from . import add_engine_arguments, run_campaign_command
 from .ride import RUN_IN_S
 
 

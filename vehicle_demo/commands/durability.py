@@ -21,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..campaign import Case, NOMINAL_PAYLOAD_KG, cases_from_items
+from ..campaign import Case, cases_from_items
+from ..vehicles import NOMINAL_PAYLOAD_KG
+from . import add_engine_arguments, run_campaign_command
 
 
 # --------------------------------------------------------------------------- CLI
@@ -55,15 +57,6 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                                  "0: one after another in this process)")
 
 
-def add_engine_arguments(parser: argparse.ArgumentParser, workers_help: str) -> None:
-    """``--workers`` and ``--scheduler`` (shared with ``compare``)."""
-    parser.add_argument("--workers", type=int, default=None, help=workers_help)
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="run the cases as tasks on this Dask scheduler (tcp://host:8786), "
-                             "or 'local': a Dask LocalCluster of --workers processes "
-                             "(needs the 'cluster' extra)")
-
-
 def cases_from_args(args: argparse.Namespace) -> list[Case]:
     """The cases of a command line: the grid of its values or the ``--cases`` file."""
     common = dict(duration_s=args.duration_s, segment_length_m=args.segment_length_m,
@@ -95,45 +88,6 @@ def execute(args: argparse.Namespace) -> int:
         return 0
     status, _ = run_campaign_command("durability", cases, args, run_case, print_outcome)
     return status
-
-
-def run_campaign_command(command: str, cases, args, runner, report, progress: bool = True):
-    """Build the FMUs once (into ``--fmu-dir`` or OUT/fmu), run ``cases`` with ``runner``
-    on the engine of ``--workers`` / ``--scheduler``, then ``report(outcome)`` for each
-    case done and the failures. Returns (exit code, {name: CaseOutcome} or None): 0 all
-    done, 1 a case failed, 2 no dask or no scheduler at the address, 130 interrupted."""
-    from dataclasses import replace
-    from ..campaign import run_cases
-    from ..workers import SpringFmus
-    out = Path(args.out)
-    fmu_dir = Path(args.fmu_dir or out / "fmu")
-    try:
-        fmus = SpringFmus.build([d for c in cases for d in c.designs], fmu_dir)
-    except Exception as exc:
-        print(f"{command}: building the spring FMUs into {fmu_dir} failed: "
-              f"{type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1, None
-    cases = [replace(c, fmu_dir=str(fmu_dir)) for c in cases]
-    try:
-        outcomes = run_cases(cases, out, runner, workers=args.workers, scheduler=args.scheduler,
-                             fmus=fmus, progress=progress)
-    except KeyboardInterrupt:
-        print(f"{command}: interrupted: the unfinished cases were cancelled; the summary of "
-              f"the finished ones is in {out / 'campaign_summary.json'}", file=sys.stderr)
-        return 130, None
-    except (ImportError, OSError) as exc:          # no dask, or no scheduler at ADDRESS
-        print(f"{command}: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2, None
-    failed = [o for o in outcomes.values() if o.status != "ok"]
-    for o in outcomes.values():
-        if o.status == "ok":
-            report(o)
-    for o in failed:
-        print(f"case {o.case.name} FAILED after {len(o.errors)} attempt(s) "
-              f"(last on {o.worker}): {o.errors[-1] if o.errors else o.status}", file=sys.stderr)
-    print(f"{len(cases) - len(failed)}/{len(cases)} cases done; summary in "
-          f"{out / 'campaign_summary.csv'}")
-    return (1 if failed else 0), outcomes
 
 
 def print_outcome(outcome) -> None:

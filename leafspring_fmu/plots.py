@@ -19,12 +19,13 @@ MPA = 1e6
 
 
 def load_deflection(path, curves, title: str, metrics=None, anchors=(),
-                    label_rates: bool = True) -> Path:
+                    label_rates: bool = True, measured=None) -> Path:
     """Load–deflection diagram.
 
     curves: list of (label, z (n,) m, F (n,) N); metrics: optional list of
     ``rig.LoopMetrics`` whose diagonal B–E is drawn (with its rate if ``label_rates``);
-    anchors: (label, z m, F N) points.
+    anchors: (label, z m, F N) points; measured: an optional measured test
+    (label, z (m,) m, F (m,) N) drawn over the curves as black points.
     """
     fig = new_figure()
     ax = fig.add_subplot()
@@ -41,6 +42,9 @@ def load_deflection(path, curves, title: str, metrics=None, anchors=(),
                     fontsize=8)
     for label, z, F in anchors:
         ax.plot([z / MM], [F], marker="*", ms=11, color="crimson", ls="none", label=label)
+    if measured is not None:
+        label, z, F = measured
+        ax.plot(np.asarray(z) / MM, np.asarray(F), ".-", ms=2.5, lw=0.6, color="k", label=label)
     ax.set_xlabel("deflection (mm, + = compression)")
     ax.set_ylabel("force (N)")
     ax.set_title(title)
@@ -157,23 +161,6 @@ def calibration_fit(path, z, measured, model, envelope, title: str) -> Path:
     bottom.set_ylabel("residual (N)")
     bottom.grid(True, alpha=0.3)
     bottom.legend(fontsize=8)
-    return save_figure(fig, path)
-
-
-def measured_over_model(path, curves, measured, title: str) -> Path:
-    """A measured rig test drawn over the model's curves. curves: list of (label,
-    z (n,) m, F (n,) N); measured: (label, z (m,) m, F (m,) N)."""
-    fig = new_figure()
-    ax = fig.add_subplot()
-    for label, z, F in curves:
-        ax.plot(np.asarray(z) / MM, np.asarray(F), lw=1.3, label=label)
-    label, z, F = measured
-    ax.plot(np.asarray(z) / MM, np.asarray(F), ".-", ms=2.5, lw=0.6, color="k", label=label)
-    ax.set_xlabel("deflection (mm, + = compression)")
-    ax.set_ylabel("force (N)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
     return save_figure(fig, path)
 
 

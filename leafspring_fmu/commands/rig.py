@@ -215,6 +215,6 @@ def execute(args) -> int:
 def _measured_figure(path: Path, curves, measured, design) -> Path:
     """The measured test ``measured`` (calibration.RigRecord) over the model's curves."""
     from .. import plots
-    return plots.measured_over_model(path, curves, (f"measured: {Path(measured.source).name}",
-                                                    measured.z, measured.F),
-                                     f"{design.name}: model and measured test")
+    return plots.load_deflection(path, curves, f"{design.name}: model and measured test",
+                                 measured=(f"measured: {Path(measured.source).name}",
+                                           measured.z, measured.F))

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from .errors import DesignError
+from .limits import CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, friction_order_problems
 
 DESIGNS_DIR = Path(__file__).with_name("designs")
 MM = 1e-3
@@ -298,7 +299,7 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
     c = _table(doc, "contact", p)
     r.unknown(c, "contact", {"stiffness_N_per_mm", "exponent", "damping_Ns_per_mm",
                              "linear_stiffness_N_per_mm", "damping_ramp_mm"})
-    exponent = r.number(c, "contact", "exponent", 2.0, 1.0, 4.0)
+    exponent = r.number(c, "contact", "exponent", 2.0, *CONTACT_EXPONENT_RANGE)
     k_mm = r.number(c, "contact", "stiffness_N_per_mm", 1.0e5, 0.0, 1e9, lo_open=True)
     contact = Contact(
         stiffness=Contact.stiffness_from_mm(k_mm, exponent if exponent == exponent else 2.0),
@@ -314,18 +315,15 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
                               "stiction_velocity_mm_s", "transition_velocity_mm_s"})
     friction = Friction(
         model=r.choice(f, "friction", "model", "elastic-slip", FRICTION_MODELS),
-        interleaf_static=r.number(f, "friction", "interleaf_static", 0.25, 0.0, 2.0),
-        interleaf_dynamic=r.number(f, "friction", "interleaf_dynamic", 0.15, 0.0, 2.0),
-        shackle_static=r.number(f, "friction", "shackle_static", 0.4, 0.0, 2.0),
-        shackle_dynamic=r.number(f, "friction", "shackle_dynamic", 0.3, 0.0, 2.0),
+        interleaf_static=r.number(f, "friction", "interleaf_static", 0.25, *MU_RANGE),
+        interleaf_dynamic=r.number(f, "friction", "interleaf_dynamic", 0.15, *MU_RANGE),
+        shackle_static=r.number(f, "friction", "shackle_static", 0.4, *MU_RANGE),
+        shackle_dynamic=r.number(f, "friction", "shackle_dynamic", 0.3, *MU_RANGE),
         stick_stiffness=r.number(f, "friction", "stick_stiffness_N_per_mm", 2.0e5, 0.0, 1e9, lo_open=True) * 1e3,
         stiction_velocity=r.number(f, "friction", "stiction_velocity_mm_s", 0.1, 0.0, 1e4, lo_open=True) * MM,
         transition_velocity=r.number(f, "friction", "transition_velocity_mm_s", 1.0, 0.0, 1e4, lo_open=True) * MM,
     )
-    for kind in ("interleaf", "shackle"):
-        mu_s, mu_d = getattr(friction, f"{kind}_static"), getattr(friction, f"{kind}_dynamic")
-        if mu_d > mu_s:
-            p.append(f"friction.{kind}_dynamic = {mu_d!r}: allowed range [0, {mu_s:g}] (not above {kind}_static)")
+    p += friction_order_problems({key: getattr(friction, key) for key in FRICTION_PARAMETERS})
     if friction.transition_velocity <= friction.stiction_velocity:
         p.append(f"friction.transition_velocity_mm_s = {friction.transition_velocity / MM!r}: "
                  f"must exceed stiction_velocity_mm_s = {friction.stiction_velocity / MM!r}")

@@ -4,8 +4,10 @@ over the samples in one call (``run``). ``LeafSpring.step``, ``dynamic`` and
 ``quasi_static`` spend their time here; Python around it checks the inputs, wraps the
 results in a State and cuts a step that does not converge.
 
-The outputs of a step are one vector (SI): the scalars of ``OUTPUT_NAMES`` in that
-order, then the per-leaf stress maxima (n_leaf) and the gauge stresses (n_gauge).
+The outputs of a step are one vector (SI) laid out as ``outputs.OutputLayout`` (the
+scalars, then the per-leaf stress maxima and the gauge stresses); the kernels write the
+scalars at the positions ``outputs`` names (``FZ`` …, the block of ``stress.summarise``
+from ``STRESS`` on).
 
 What a step carries to the next (its floating-point state) comes back as one vector laid
 out by ``CarriedLayout``: handing a new array from compiled code to Python costs about
@@ -23,17 +25,12 @@ from numba.experimental import structref
 from .assembly import TANGENT, assemble_system
 from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
+from .outputs import ENERGY, FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL
 from .joints import SLIDER_PENALTY
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
 from .stress import summarise
 
-OUTPUT_NAMES = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
-                "shackle_travel", "energy_dissipated", "stress_max", "stress_max_leaf",
-                "stress_max_position")
-N_SCALAR = len(OUTPUT_NAMES)
-FZ, FX, MY, FRONT_FX, FRONT_FZ, REAR_FX, REAR_FZ, TRAVEL, ENERGY, STRESS = range(10)
-# (from STRESS on: the block of ``stress.summarise``)
 # support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
 # eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)

@@ -264,9 +264,9 @@ def test_model_state_arrays_round_trip_with_either_factor_storage():
         spring.step(H, Z[k], quasi_static=True)
     lu, piv = spring.state.jacobian
     assert spring.state.jacobian_key == (True, 0.0)
-    n, kl, ku = spring.dofs.n_unknown, spring.asm.kl, spring.asm.ku
+    n, kl, ku = spring.dofs.n_unknown, spring.structure.asm.kl, spring.structure.asm.ku
     assert lu.shape == (n, kl + ku + 1) and not piv.any()
-    band = spring._evaluate(spring.state.u, spring.state.v, spring.state, H)["band"].T
+    band = spring.structure.evaluate(spring.state.u, spring.state.v, spring.state, H)["band"].T
     lapack_lu, lapack_piv, ok = pivoted_factor(np.ascontiguousarray(band), 1.0, np.zeros(n), kl, ku)
     assert ok and lapack_lu.shape == (n, 2 * kl + ku + 1) and lapack_piv.min() >= 1
     steps = {}

@@ -76,8 +76,8 @@ def test_static_stiffness_is_the_schur_complement_of_the_dense_tangent(z):
     spring.quasi_static([z], increment=2e-3)
     st = spring.state
     before, h = st.tangent
-    ev = spring._evaluate(st.u, np.zeros_like(st.u), before, h, 0.0)
-    n, kl, ku = spring.dofs.n_unknown, spring.asm.kl, spring.asm.ku
+    ev = spring.structure.evaluate(st.u, np.zeros_like(st.u), before, h, 0.0)
+    n, kl, ku = spring.dofs.n_unknown, spring.structure.asm.kl, spring.structure.asm.ku
     K = np.zeros((n, n))
     band = ev["band"]                               # (ldab, n) view
     for j in range(n):

@@ -42,7 +42,7 @@ def test_factory(design, modal, beam):
 
 
 def test_half_body_tangent_and_rigid_motion(modal):
-    hb = modal.halves
+    hb = modal.structure.halves
     rng = np.random.default_rng(1)
     U = rng.normal(size=(len(hb.leaf), hb.K.shape[1])) * 2e-3
     U[:, 2::3] *= 50.0
@@ -71,7 +71,7 @@ def test_half_body_tangent_and_rigid_motion(modal):
 
 
 def test_modes_split_into_halves(modal):
-    assert modal.halves.leak < 1e-8
+    assert modal.structure.halves.leak < 1e-8
 
 
 def test_free_spring_frequencies(design, modal, beam):
@@ -80,7 +80,7 @@ def test_free_spring_frequencies(design, modal, beam):
     from leafspring_fmu.solid.spring import free_spring_modes, reduced_structure
     modal.reset()
     f_modal, _ = modal.modes(6)
-    f_cb = free_spring_modes(reduced_structure(modal.reduced), design, 6).frequencies
+    f_cb = free_spring_modes(reduced_structure(modal.structure.reduced), design, 6).frequencies
     np.testing.assert_allclose(f_modal, f_cb, rtol=1e-6)
     f_beam, _ = beam.modes(6)
     np.testing.assert_allclose(f_modal, f_beam, rtol=0.05)
@@ -181,9 +181,9 @@ def test_dynamic_slow_motion_follows_quasi_static(design, cache):
 
 def test_reduced_body_file_option(design, modal):
     """The FMU can ship the reduced-body file: ``reduced_body=path`` loads it as is."""
-    s = LeafSpring(design, fidelity="modal", reduced_body=modal.reduced_body_path)
+    s = LeafSpring(design, fidelity="modal", reduced_body=modal.structure.reduced_body_path)
     modal.reset()
-    assert s.reduced.design_hash == modal.reduced.design_hash
+    assert s.structure.reduced.design_hash == modal.structure.reduced.design_hash
     np.testing.assert_allclose(s.modes(2)[0], modal.modes(2)[0])
 
 
@@ -219,4 +219,4 @@ def test_reduced_body_of_another_design_is_refused(design, modal):
     from leafspring_fmu import DesignError
     other = replace(design, material=replace(design.material, youngs_modulus=0.9 * design.material.youngs_modulus))
     with pytest.raises(DesignError, match="another design"):
-        LeafSpring(other, fidelity="modal", reduced_body=modal.reduced_body_path)
+        LeafSpring(other, fidelity="modal", reduced_body=modal.structure.reduced_body_path)

@@ -169,8 +169,8 @@ def test_bad_inputs_leave_the_state_unchanged():
 
 
 def test_convergence_error_names_time_and_deflection(monkeypatch):
-    import leafspring_fmu.model as model
-    monkeypatch.setattr(model, "MAX_NEWTON", 1)         # read when the spring is made
+    import leafspring_fmu.beam_structure as beam_structure
+    monkeypatch.setattr(beam_structure, "MAX_NEWTON", 1)   # read when the spring is made
     spring = LeafSpring("taper-4leaf")
     with pytest.raises(ConvergenceError, match="z = 0 m"):
         spring.step(1.0, 0.05, quasi_static=True)
@@ -184,7 +184,7 @@ def test_shackle_link_keeps_its_length_and_carries_load_along_itself():
     spring = LeafSpring(design)
     r = spring.quasi_static([0.08], increment=2e-3)
     U = spring.nodal_displacements(spring.state.u)
-    m = spring.mesh
+    m = spring.structure.mesh
     eye = m.X0[m.rear_eye] + U[m.rear_eye, :2]
     pivot = m.X0[m.rear_eye] - np.array([0.0, 0.12])           # tension shackle, pin below
     link = eye - pivot
@@ -208,14 +208,14 @@ def test_step_cutting_reaches_a_large_quasi_static_step(monkeypatch):
     """One 120 mm quasi-static step from the free shape does not converge as it stands;
     step cutting takes it in pieces and lands on the fine path's answer (frictionless, so
     the answer does not depend on the path)."""
-    import leafspring_fmu.model as model
+    from leafspring_fmu.beam_structure import BeamStructure
     tries = []
-    original = model.LeafSpring._try_step
-    monkeypatch.setattr(model.LeafSpring, "_try_step",
+    original = BeamStructure.step                             # the back end's trial step
+    monkeypatch.setattr(BeamStructure, "step",
                         lambda self, *a: tries.append(a[1]) or original(self, *a))
     F = LeafSpring(frictionless()).step(1.0, 0.12, quasi_static=True)["Fz"]
     assert len(tries) > 10 and min(tries) < 1.0 / 16          # it was cut, more than once
-    monkeypatch.setattr(model.LeafSpring, "_try_step", original)
+    monkeypatch.setattr(BeamStructure, "step", original)
     fine = LeafSpring(frictionless()).quasi_static([0.12], increment=0.5e-3).Fz[-1]
     assert F == pytest.approx(fine, rel=1e-9)
 

@@ -30,6 +30,8 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from .. import __version__
 from ..design import load_design
 from ..errors import ConvergenceError, DesignError
+from ..limits import parameter_problems, seat_problems, seat_travel
+from ..outputs import OutputLayout
 from .state_codec import FmuState, StateError, UnreadableState, decode, encode
 from .variables import fmu_variables
 
@@ -108,6 +110,8 @@ class LeafSpringSlave(Fmi2Slave):
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
         self._variables = fmu_variables(self.design)
+        self._travel = seat_travel(self.design)     # the seat deflections the design accepts
+        self._output_layout = OutputLayout(len(self.design.leaves), len(self.design.gauges))
         self._values = {v.name: v.start for v in self._variables if v.causality != "output"}
         self._parameters = {v.name: v for v in self._variables if v.key and v.causality == "parameter"}
         self._output_of_reference = {}  # value reference → Variable of each output
@@ -178,7 +182,7 @@ class LeafSpringSlave(Fmi2Slave):
             return False
         v = self._values
         z_end = v["z"] + v["vz"] * step_size
-        lo, hi = -self.design.rebound_limit, self.design.jounce_limit
+        lo, hi = self._travel
         if not (0.0 < step_size < math.inf and lo <= v["z"] <= hi and lo <= z_end <= hi
                 and math.isfinite(v["x"])):
             return self._discard(current_time, self._input_problems(step_size, z_end))
@@ -238,22 +242,15 @@ class LeafSpringSlave(Fmi2Slave):
 
     def _output_position(self, v) -> int:
         """Where output ``v`` (not ``stiffness``) sits in the model's outputs vector."""
-        return self._output_starts[v.key] + (v.index or 0)
-
-    @functools.cached_property
-    def _output_starts(self) -> dict:
-        """Output key → its (first) position in the model's outputs vector."""
-        from ..step_kernel import N_SCALAR, OUTPUT_NAMES    # lazy: the build needs no model
-        starts = {name: i for i, name in enumerate(OUTPUT_NAMES)}
-        starts.update(stress_leaf=N_SCALAR, gauge=N_SCALAR + len(self.design.leaves))
-        return starts
+        return self._output_layout.position(v.key, v.index or 0)
 
     def _output_vector(self):
-        """The outputs vector (``step_kernel`` layout) of the model's current state; before
-        there is a model (and if its initialization failed) zeros with stress.max_leaf 1."""
+        """The model's outputs vector (``outputs.OutputLayout``) of its current state;
+        before there is a model (and if its initialization failed) zeros with
+        stress.max_leaf 1."""
         if self._spring is None:
             return self._no_outputs
-        return self._spring.state.outputs
+        return self._spring.output_vector
 
     @_never_raise(lambda vrs: [0] * len(vrs))
     def get_integer(self, vrs):
@@ -287,10 +284,7 @@ class LeafSpringSlave(Fmi2Slave):
         """Bring a new spring quasi-statically from the free shape to input ``z`` (with
         the friction history of that loading path). False, logged, if that fails."""
         v = self._values
-        lo, hi = -self.design.rebound_limit, self.design.jounce_limit
-        problems = self._parameter_problems()
-        if not lo <= v["z"] <= hi:
-            problems.append(f"z = {v['z']!r} m: allowed range [{lo:g}, {hi:g}] m (design travel)")
+        problems = self._parameter_problems() + seat_problems(self.design, v["z"], "z")
         if not problems:
             try:
                 spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])))
@@ -347,9 +341,7 @@ class LeafSpringSlave(Fmi2Slave):
     @functools.cached_property
     def _no_outputs(self):
         """The outputs vector before there is a model: zeros, stress.max_leaf 1."""
-        out = np.zeros(self._output_starts["gauge"] + len(self.design.gauges))
-        out[self._output_starts["stress_max_leaf"]] = 1.0
-        return out
+        return self._output_layout.empty()
 
     def _model_parameters(self) -> dict:
         return {p.key: float(self._values[name]) for name, p in self._parameters.items()}
@@ -358,29 +350,23 @@ class LeafSpringSlave(Fmi2Slave):
 
     def _input_problems(self, h, z_end) -> list[str]:
         v = self._values
-        lo, hi = -self.design.rebound_limit, self.design.jounce_limit
         problems = []
         if not 0.0 < h < math.inf:
             problems.append(f"step size = {h!r} s: allowed range (0, inf) s")
-        for name, unit in (("z", "m"), ("vz", "m/s"), ("x", "m")):
+        problems += seat_problems(self.design, v["z"], "z")
+        for name, unit in (("vz", "m/s"), ("x", "m")):
             if not math.isfinite(v[name]):
                 problems.append(f"{name} = {v[name]!r} {unit}: must be finite")
-        if math.isfinite(v["z"]) and not lo <= v["z"] <= hi:
-            problems.append(f"z = {v['z']!r} m: allowed range [{lo:g}, {hi:g}] m (design travel)")
-        elif problems == [] and not lo <= z_end <= hi:
-            problems.append(f"z + vz*h = {z_end!r} m (z = {v['z']!r} m, vz = {v['vz']!r} m/s, "
-                            f"h = {h!r} s): allowed range [{lo:g}, {hi:g}] m (design travel)")
+        if problems == []:
+            problems += seat_problems(self.design, z_end, "z + vz*h",
+                                      f" (z = {v['z']!r} m, vz = {v['vz']!r} m/s, h = {h!r} s)")
         return problems
 
     def _parameter_problems(self) -> list[str]:
-        problems = []
-        for name, p in self._parameters.items():
-            value = self._values[name]
-            lo = -math.inf if p.min is None else p.min
-            hi = math.inf if p.max is None else p.max
-            if not (math.isfinite(value) and lo <= value <= hi):
-                problems.append(f"{name} = {value!r}: allowed range [{lo:g}, {hi:g}]")
-        return problems
+        """The problems of the parameters set (``limits.parameter_problems``, by the FMU's
+        variable names)."""
+        values = {p.key: self._values[name] for name, p in self._parameters.items()}
+        return parameter_problems(values, {p.key: name for name, p in self._parameters.items()})
 
     def _discard(self, t, problems) -> bool:
         self.log(f"doStep from t = {t!r} s discarded, the state is unchanged: " + "; ".join(problems),

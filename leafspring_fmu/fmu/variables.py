@@ -2,7 +2,8 @@
 
 The slave registers the variables in this order (value reference = position); the build
 writes units, declared types and limits from the same table into modelDescription.xml,
-so the two cannot drift apart. Everything is SI.
+so the two cannot drift apart. Everything is SI. The limits are the numbers of
+``limits.py``, which also checks them (the slave and the model alike).
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 from typing import Optional, Union
 
 from ..design import Design
+from ..limits import CONTACT_EXPONENT_RANGE, MU_RANGE, PARAMETER_BOUNDS, seat_travel
 
 
 @dataclass(frozen=True)
@@ -55,9 +57,6 @@ class Variable:
         return {"output": "calculated", "parameter": "exact"}.get(self.causality)
 
 
-MU_MAX = 2.0    # same bound as the design file's friction coefficients
-
-
 def fmu_variables(design: Design) -> tuple[Variable, ...]:
     """All variables of the FMU of ``design``, in value-reference order."""
     n_leaves = len(design.leaves)
@@ -70,7 +69,7 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
         Variable("z", "input", "continuous", "Real",
                  "seat vertical displacement relative to the frame, + = compression (jounce), "
                  "0 = free shape; within a step of size h the seat ramps linearly to z + vz*h",
-                 "m", "mm", -design.rebound_limit, design.jounce_limit, 0.0),
+                 "m", "mm", *seat_travel(design), 0.0),
         Variable("vz", "input", "continuous", "Real",
                  "rate of z, used to ramp the seat within a step (0 = the step ends at z)",
                  "m/s", "mm/s", start=0.0),
@@ -116,16 +115,17 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
            "static friction coefficient of the rear eye joint"),
           ("friction.shackle.dynamic", "shackle_dynamic", f.shackle_dynamic,
            "dynamic friction coefficient of the rear eye joint (<= static)")]
-    v += [Variable(name, "parameter", "tunable", "Real", desc, min=0.0, max=MU_MAX, start=value,
+    v += [Variable(name, "parameter", "tunable", "Real", desc, min=MU_RANGE[0], max=MU_RANGE[1], start=value,
                    key=key) for name, key, value, desc in mu]
     v += [
         Variable("contact.stiffness", "parameter", "tunable", "Real",
                  "k of the interleaf normal contact law F = k*g^e, SI: N/m^e "
-                 "(1.0e5 N/mm^2 = 1.0e11 N/m^2 for e = 2)", min=0.0, start=c.stiffness,
+                 "(1.0e5 N/mm^2 = 1.0e11 N/m^2 for e = 2)", min=PARAMETER_BOUNDS["contact_stiffness"][1], start=c.stiffness,
                  key="contact_stiffness"),
         Variable("contact.exponent", "parameter", "tunable", "Real",
                  "exponent e of the interleaf normal contact law F = k*g^e",
-                 min=1.0, max=4.0, start=c.exponent, key="contact_exponent"),
+                 min=CONTACT_EXPONENT_RANGE[0], max=CONTACT_EXPONENT_RANGE[1], start=c.exponent,
+                 key="contact_exponent"),
         Variable("quasi_static", "parameter", "fixed", "Boolean",
                  "no inertia: every step is a static equilibrium", start=False),
         Variable("seat_x_prescribed", "parameter", "fixed", "Boolean",

@@ -2,10 +2,10 @@
 
 The paper's structure (DESIGN.md §4.7, docs/solid.md): every leaf a reduced 3D body read
 from the reduced-body file (``body.py``), with the beam fidelity's contacts, friction,
-joints, solver settings and outputs. This subclass of
-:class:`~leafspring_fmu.model.LeafSpring` replaces what is structure-specific: nodes and
-DOFs, internal force and tangent of the leaves, mass, Newton step (on ``_evaluate``), stress
-outputs and field, My, modes.
+joints, solver settings and outputs. ``ModalStructure`` is the structure back end the
+driver :class:`~leafspring_fmu.model.LeafSpring` holds (the interface of
+``structure.py``): nodes and DOFs, internal force and tangent of the leaves, mass, the
+step (on ``evaluate``), stress outputs and field, My, the mass matrix of the modes.
 
 Large stroke: a co-rotated frame per half-leaf
 ---------------------------------------------
@@ -53,16 +53,16 @@ import numpy as np
 from ..jit import kernel
 from .. import joints
 from ..assembly import BandedAssembler, DofMap
-from ..contact import node_to_segment
-from ..design import load_design
+from ..contact import NormalLaw, node_to_segment
 from ..errors import DesignError
-from ..geometry import build_mesh
-from ..model import (CONTRACTION, FORCE_FLOOR, MAX_NEWTON, RTOL_DYNAMIC, RTOL_STATIC,
-                     SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, LeafSpring, _NotConverged,
-                     _range_problems)
-from ..solver import BandedLU, GeneralizedAlpha, newmark_predict
-from ..step_kernel import MY, N_SCALAR, STRESS
+from ..friction import MODEL_CODES
+from ..outputs import MY, N_SCALAR, STRESS, OutputLayout
+from ..solver import BandedLU, newmark_predict
+from ..step_kernel import support_outputs
 from ..stress import StressField
+from ..structure import (CONTRACTION, FORCE_FLOOR, MAX_NEWTON, RTOL_DYNAMIC, RTOL_STATIC,
+                         SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, NotConverged, commit, keep_tangent,
+                         range_problems)
 from .assembly import von_mises
 from .body import cached_reduced_spring, design_hash, load as load_body
 from .reduction import DEFAULT_CUTOFF_HZ, ReducedSpring
@@ -419,24 +419,25 @@ class ModalStressField(StressField):
     von_mises_nodal: np.ndarray = None
 
 
-# --------------------------------------------------------------------------- the model
-class ModalLeafSpring(LeafSpring):
-    """The spring with Craig–Bampton leaves (``LeafSpring(design, fidelity="modal")``).
+# --------------------------------------------------------------------------- the back end
+class ModalStructure:
+    """The Craig–Bampton leaves of ``design`` as a structure back end of ``model.LeafSpring``
+    (``LeafSpring(design, fidelity="modal", ...)``; the interface of ``structure.py``).
 
-    Options as LeafSpring, plus ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of
-    the reduction, ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g.
-    one shipped in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the
-    second-order path terms (the plain linear body in each chord frame, for the error
-    study). Rear mounting: slider only."""
+    Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
+    ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g. one shipped
+    in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
+    path terms (the plain linear body in each chord frame, for the error study). Rear
+    mounting: slider only."""
 
     fidelity = "modal"
+    jacobian_key_prefix = ("modal",)    # the kept Jacobian is a BandedLU (``jacobian_arrays``)
 
-    def __init__(self, design, *, quasi_static: bool = False, seat_x_prescribed: bool = False,
-                 rho_inf: float = 0.8, rig_rate: float = 1.5e-3, fidelity: str = "modal",
+    def __init__(self, design, integrator, seat_x_prescribed: bool, *,
                  resolution: str = "coarse", cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                  reduced_body: Optional[str | Path] = None, cache_dir: Optional[str | Path] = None,
                  second_order: bool = True):
-        self.design = d = load_design(design)
+        self.design = d = design
         self.second_order = bool(second_order)
         problems = []
         if d.mounting.rear != "slider":
@@ -446,11 +447,10 @@ class ModalLeafSpring(LeafSpring):
             problems.append("leaf[1].eyes = false: the modal fidelity needs the main leaf's eyes")
         if problems:
             raise DesignError(problems)
-        self.quasi_static_mode = bool(quasi_static)
         self.seat_x_prescribed = bool(seat_x_prescribed)
-        self.integrator = GeneralizedAlpha(rho_inf)
-        self.rig_rate = rig_rate
-        self.shackle = False
+        self.integrator = integrator
+        self.n_leaves = len(d.leaves)
+        self.output_layout = OutputLayout(len(d.leaves), len(d.gauges))
         if reduced_body is not None:
             self.reduced = load_body(reduced_body)
             self.reduced_body_path, self.reduced_body_reused = Path(reduced_body), True
@@ -463,9 +463,6 @@ class ModalLeafSpring(LeafSpring):
             self.reduced, self.reduced_body_path, self.reduced_body_reused = cached_reduced_spring(
                 d, resolution, cutoff_hz, cache_dir)
         self.halves = half_bodies(self.reduced)
-        # the beam mesh carries the contact bookkeeping of the base class (counts, ids)
-        self.mesh = build_mesh(d)
-        self._cand_lo = self._cand_hi = self.mesh.contact_elem0.copy()
         self._number_dofs()
         self.asm = BandedAssembler(self.dofs)
         self._slider_dofs = np.array([self.dofs.rear_eye])
@@ -476,8 +473,24 @@ class ModalLeafSpring(LeafSpring):
         self._seat_point0 = np.array([0.0, self._node_X0[self._clamp_ids[lowest], 1]
                                       - 0.5 * d.leaves[lowest].thickness_centre])
         self._contact_side = np.array([side for _, side, _ in tip_contacts(d)], dtype=float)
-        self._set_laws()
-        self.reset()
+        # every contact stays on its one flat master patch (element 0 of its dummy part)
+        self.n_contacts = len(self._c_X0)
+        self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
+        self.cand_lo = self.cand_hi = self.contact_elem0
+        d_ = self.dofs
+        self._support_index = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,
+                                        *d_.rear_eye, -1, -1], dtype=np.int64)
+        self.set_laws(d)
+
+    def set_laws(self, design) -> None:
+        """The contact and friction laws of ``design`` (its other fields as built)."""
+        self.design = d = design
+        c, fr = d.contact, d.friction
+        self._law = NormalLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp)
+        self._mu_s = np.full(self.n_contacts, fr.interleaf_static)
+        self._mu_d = np.full(self.n_contacts, fr.interleaf_dynamic)
+        self.friction_code = MODEL_CODES[fr.model]
+        self._beta_d = d.material.stiffness_damping
 
     # ------------------------------------------------------------------ DOFs
     def _number_dofs(self):
@@ -665,7 +678,9 @@ class ModalLeafSpring(LeafSpring):
         """(n_interface_node, 3) (ux, uz, θ) of the dummy-part nodes."""
         return u[self.dofs.node_dofs]
 
-    def _evaluate(self, u, v, state, dt, damping_factor=0.0):
+    def evaluate(self, u, v, state, dt, damping_factor=0.0) -> dict:
+        """Internal forces and tangents at u, v with the friction history of ``state``
+        (the dict of ``structure.py``)."""
         d = self.design
         U = u[self._body_dofs]
         hb = self.halves
@@ -683,7 +698,7 @@ class ModalLeafSpring(LeafSpring):
         fr = d.friction
         f_s, K_s, *slider = joints.slider(u[rx], u[rz], state.slider_f, state.slider_S,
                                           state.slider_stick, fr.shackle_static, fr.shackle_dynamic,
-                                          self._friction_code, fr.stick_stiffness, dt,
+                                          self.friction_code, fr.stick_stiffness, dt,
                                           fr.stiction_velocity, fr.transition_velocity,
                                           v[rz], self._beta_d, damping_factor)
         blocks.append((self._slider_dofs, f_s[None], K_s[None]))
@@ -696,7 +711,8 @@ class ModalLeafSpring(LeafSpring):
         s = np.einsum("hp,hpn->hn", local, self._S2)
         return s.reshape(self._S.shape[0], -1, 6)
 
-    def _outputs(self, state, ev) -> dict:
+    def outputs(self, state, ev) -> np.ndarray:
+        """The outputs vector of the evaluation ``ev`` at ``state``."""
         # wind-up moment about the seat point: the half-bodies' forces at their clamp nodes
         fc = ev["f_e"][:, :3]                                             # (n_h, 3)
         r = self.halves.X0[:, 0, :] - self._seat_point0                  # clamp node − seat
@@ -708,19 +724,20 @@ class ModalLeafSpring(LeafSpring):
         per_half = vm.max(axis=1)
         per_leaf = np.zeros(self.n_leaves)
         np.maximum.at(per_leaf, self.halves.leaf, per_half)
-        out = np.zeros(self._output_size())
-        self._support_outputs(state, ev, out)
+        out = np.zeros(self.output_layout.size)
+        s_ft, _, _, s_N = ev["slider"]
+        support_outputs(ev["R"], state.u, self._support_index, s_ft, s_N, state.energy, out)
         out[MY] = My
         out[STRESS:STRESS + 3] = vm[h, j], self.halves.leaf[h] + 1, self._node_x0[h, j]
         out[N_SCALAR:N_SCALAR + self.n_leaves] = per_leaf
         out[N_SCALAR + self.n_leaves:] = np.einsum("gp,gp->g", ev["local"][self._g_half], self._g_vec)
         return out
 
-    def stress_field(self) -> ModalStressField:
+    def stress_field(self, state) -> ModalStressField:
         """The 3D von Mises field of the current state (modal stress recovery) with the
         section view of ``stress.StressField``."""
-        local, alpha = self.state.field_forces
-        u = self.state.u
+        local, alpha = state.field_forces
+        u = state.u
         rs, hb = self.reduced, self.halves
         n = len(rs.coordinates)
         stress = np.zeros((n, 6))
@@ -764,23 +781,28 @@ class ModalLeafSpring(LeafSpring):
             sigma_top=cat(top), sigma_bottom=cat(bot), von_mises=cat(vms), leaf_nodal=leaf,
             coordinates0=rs.coordinates.copy(), coordinates=pos, stress=stress, von_mises_nodal=vm)
 
-    def _static_stiffness(self, u, before, h) -> float:
-        ev = self._evaluate(u, np.zeros_like(u), before, h, 0.0)
+    def static_stiffness(self, u, before, h) -> float:
+        """dFz/dz at u after a step of size h from the friction history ``before``."""
+        ev = self.evaluate(u, np.zeros_like(u), before, h, 0.0)
         iz = self.dofs.seat_z - self.dofs.n_unknown
         lu = BandedLU(ev["band"].copy(), self.asm.kl, self.asm.ku)
         return (float(ev["K_kk"][iz, iz] - ev["K_ku"][iz] @ lu.solve(ev["K_uk"][:, iz]))
                 if lu.ok else float("nan"))
 
     # ------------------------------------------------------------------ stepping
-    def _run_steps(self, record, h, z, x, quasi_static) -> None:
-        for k in range(1, len(h)):
-            self.step(h[k], z[k], x[k], quasi_static=quasi_static)
-            record.sample(k)
+    def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
+        """Step k of a path (one per call; in Python), recorded: (k + 1, False, the new
+        State), or (k, True, ``state``) if it did not converge (the driver cuts it)."""
+        try:
+            new = self.step(state, h[k], z[k], x[k], quasi_static)
+        except (NotConverged, ZeroDivisionError, FloatingPointError):
+            return k, True, state
+        record.sample(k, new)
+        return k + 1, False, new
 
     # ---- the kept Jacobian (a BandedLU, key ("modal", quasi_static, h)) in state_arrays ----
-    _jacobian_key_prefix = ("modal",)
 
-    def _jacobian_arrays(self, jacobian) -> tuple:
+    def jacobian_arrays(self, jacobian) -> tuple:
         """The kept BandedLU (None: zeros) as (lu (n, 2kl+ku+1): its LAPACK band,
         transposed, piv (n,) int32: its 0-based pivots)."""
         n, kl, ku = self.dofs.n_unknown, self.asm.kl, self.asm.ku
@@ -788,23 +810,23 @@ class ModalLeafSpring(LeafSpring):
             return np.zeros((n, 2 * kl + ku + 1)), np.zeros(n, dtype=np.int32)
         return jacobian.lu.T, jacobian.piv.astype(np.int32)
 
-    def _jacobian_of(self, lu, piv):
+    def jacobian_of(self, lu, piv):
         return BandedLU.of_factors(lu.T, piv, self.asm.kl, self.asm.ku)
 
-    def _pivot_problems(self, piv) -> list:
+    def pivot_problems(self, piv) -> list:
         """Problems of the 0-based pivots (n,) of a BandedLU: row j swapped with row
         piv[j] in [j, min(n - 1, j + kl)]."""
         first = np.arange(len(piv))
-        return _range_problems("jacobian.piv", piv, first, np.minimum(len(piv) - 1, first + self.asm.kl),
+        return range_problems("jacobian.piv", piv, first, np.minimum(len(piv) - 1, first + self.asm.kl),
                                "scipy's 0-based band pivots")
 
-    def _try_step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
         """One step in Python on this structure's Newton; the new State (its stiffness
-        computed when first read)."""
+        computed when first read). Raises NotConverged."""
         u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)
         new = copy.copy(state)
         n = self.dofs.n_unknown
-        dz = z_end - self._z_of(state)
+        dz = z_end - float(state.u[self.dofs.seat_z])
         if abs(dz) > (SECANT_MIN_DZ if quasi_static else SECANT_MIN_DZ_DYNAMIC):
             new.dudz = (u[:n] - state.u[:n]) / dz        # secant predictor for the next step
         new.u, new.t = u, state.t + h
@@ -815,9 +837,9 @@ class ModalLeafSpring(LeafSpring):
             new.v, new.a = v, a
         new.f0 = ev["R"]
         new.jacobian, new.jacobian_key = lu, key
-        self._commit(new, ev)
-        self._keep_tangent(new, state, h)
-        new.outputs = self._outputs(new, ev)
+        commit(self, new, ev)
+        keep_tangent(new, state, h)
+        new.outputs = self.outputs(new, ev)
         new.field_forces = (ev["local"], ev["length"])
         return new
 
@@ -866,7 +888,7 @@ class ModalLeafSpring(LeafSpring):
         fresh, norm_prev, mask_prev, last = False, np.inf, None, None
         norm = np.inf
         for it in range(MAX_NEWTON):
-            ev = self._evaluate(u, v, state, h, damping)
+            ev = self.evaluate(u, v, state, h, damping)
             R = ev["R"]
             if quasi_static:
                 res = R[:n].copy()
@@ -888,14 +910,14 @@ class ModalLeafSpring(LeafSpring):
             mask_prev = mask
             if lu is None:
                 if not np.isfinite(norm):
-                    raise _NotConverged("non-finite residual")
+                    raise NotConverged("non-finite residual")
                 if quasi_static:
                     jac = ev["band"].copy()
                 else:
                     jac = (1 - af) * ev["band"] + mass_coef * self._M_band
                 lu = BandedLU(jac, self.asm.kl, self.asm.ku)
                 if not lu.ok:
-                    raise _NotConverged("singular Jacobian")
+                    raise NotConverged("singular Jacobian")
                 fresh = True
             else:
                 fresh = False
@@ -906,9 +928,25 @@ class ModalLeafSpring(LeafSpring):
             if not quasi_static:
                 a[:n] = (u[:n] - u0[:n] - h * v0[:n] - h * h * (0.5 - ga.beta) * a0[:n]) / (ga.beta * h * h)
                 v[:n] = v0[:n] + h * ((1 - ga.gamma) * a0[:n] + ga.gamma * a[:n])
-        raise _NotConverged(f"no convergence in {MAX_NEWTON} iterations (residual {norm:.3g} N, "
+        raise NotConverged(f"no convergence in {MAX_NEWTON} iterations (residual {norm:.3g} N, "
                             f"tolerance {rtol * scale:.3g} N)")
 
-    def _modal_mass(self, keep):
+    def mass_matrix(self, keep):
         """The consistent Craig–Bampton mass of the kept unknowns (for ``modes``)."""
         return self._M[np.ix_(keep, keep)]
+
+
+class _ModalFidelity(type):
+    def __instancecheck__(cls, obj):
+        return isinstance(getattr(obj, "structure", None), ModalStructure)
+
+
+class ModalLeafSpring(metaclass=_ModalFidelity):
+    """The type of a ``LeafSpring`` of fidelity "modal" (``isinstance(spring,
+    ModalLeafSpring)``: it holds a ``ModalStructure``); make one with
+    ``LeafSpring(design, fidelity="modal", ...)``. A marker only, so that this module
+    need not import the driver (which imports it)."""
+
+    def __new__(cls, *args, **kwargs):
+        raise TypeError('ModalLeafSpring is a type to test against; make the spring with '
+                        'LeafSpring(design, fidelity="modal", ...)')

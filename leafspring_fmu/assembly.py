@@ -13,11 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import uint64
+from numba.extending import overload
 
 from .beam import corotational
 from .contact import _contact_kernel
 from .jit import callee, kernel
 from .joints import slider as joints_slider
+from .records import BeamLeaves, Evaluation, ModalLeaves
+from .solid.corotated import corotated_halves
 
 from .geometry import Mesh
 
@@ -90,6 +93,16 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
     for c in range(len(mesh.contact_slave)):
         nodes = np.concatenate([[mesh.contact_slave[c]], mesh.conn[contact_elems[c]].ravel()])
         blocks.append(node_dofs[nodes].reshape(1, -1))
+    kl, reach = envelope(blocks, n_unknown)
+    return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
+                  seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
+                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach)
+
+
+def envelope(blocks, n_unknown: int) -> tuple:
+    """The band half-width kl (at least 1) and the LU envelope ``reach`` (n_unknown,) of
+    a matrix that couples the DOFs of each row of every block (m, p) of ``blocks``
+    (known DOFs, >= n_unknown, ignored): ``DofMap.kl`` and ``DofMap.reach``."""
     first = np.arange(n_unknown)               # leftmost unknown each unknown couples to
     for b in blocks:
         b = np.where(b < n_unknown, b, -1)
@@ -100,10 +113,7 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
     reach = np.arange(n_unknown)
     for i in range(n_unknown):
         reach[first[i]:i] = np.maximum(reach[first[i]:i], i)
-    return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
-                  seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
-                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]),
-                  kl=max(int(np.max(np.arange(n_unknown) - first)), 1), reach=reach)
+    return max(int(np.max(np.arange(n_unknown) - first)), 1), reach
 
 
 class BandedAssembler:
@@ -184,22 +194,47 @@ def _gather(u, dofs):
     return out
 
 
+def _beam_leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
+    U = _gather(u, leaves.dofs)
+    V = _gather(v, leaves.dofs)
+    return corotational(leaves.X0a, leaves.X0b, U[:, :3], U[:, 3:], leaves.EA, leaves.kb,
+                        V[:, :3], V[:, 3:], beta_d, c_factor, with_tangent)
+
+
+def _modal_leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
+    return corotated_halves(leaves.X0, leaves.n_node, leaves.n_q, _gather(u, leaves.dofs),
+                            leaves.K, leaves.H, leaves.offset, leaves.second_order,
+                            _gather(v, leaves.dofs), beta_d, c_factor)
+
+
+def leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
+    """Element forces (m, p), tangents (m, p, p) and the local results (``local``,
+    ``length`` of ``records.Evaluation``) of the leaves at (u, v) (n_all,): the beam
+    elements (``records.BeamLeaves``, ``beam.corotational``) or the Craig–Bampton
+    half-bodies (``records.ModalLeaves``, ``solid.corotated.corotated_halves``). In
+    compiled code numba picks the structure's own by the type of ``leaves``."""
+    forces = _beam_leaf_forces if isinstance(leaves, BeamLeaves) else _modal_leaf_forces
+    return forces(leaves, u, v, beta_d, c_factor, with_tangent)
+
+
+@overload(leaf_forces, inline="always")
+def _leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
+    kind = getattr(leaves, "instance_class", None)
+    return {BeamLeaves: _beam_leaf_forces, ModalLeaves: _modal_leaf_forces}.get(kind)
+
+
 @kernel
-def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cparams, cmu,
-                    model, slider, sstate, smu, n, kl, ku, nk, with_tangent):
+def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
 
-    beam, link: (dofs (m, 6), X0a, X0b, EA, kb, scatter targets) of the leaf elements and
-    the shackle link (m = 0 without); contact: (X0 (n_c, 3, 2), offsets, dofs (n_c, 9),
-    arc0, len0, side, scatter targets); cstate: committed (f, S, stick); cparams: [k, e,
-    k_lin, c, ramp, k_t, v_s, v_t]; cmu: (μ_s, μ_d) arrays; slider: (dofs (2,) or (0,),
-    scatter targets); sstate: (f, S, stick); smu: (μ_s, μ_d). Targets: ``scatter_targets``.
-    c_factor = ∂u̇/∂u of the integrator (0 quasi-statically). Without ``with_tangent``
-    only the residual is assembled (band and couplings stay zero, and cost nothing).
-    Returns the tuple
-    (R, band (n, ldab), K_uk, K_ku, K_kk, local, length, f_e,
-     gap, F_n, S, f_t, stick, xi, slider f_t, S, stick, N).
+    system: ``records.System`` (the leaves, the shackle link (no elements without one),
+    the contacts, their laws, the slider); history: ``records.History``, the committed
+    friction history. c_factor = ∂u̇/∂u of the integrator (0 quasi-statically). Without
+    ``with_tangent`` only the residual is assembled (band and couplings stay zero, and
+    cost nothing). Returns a ``records.Evaluation``.
     """
+    n, kl, ku, nk = system.n, system.kl, system.ku, system.n_known
+    beta_d, law = system.beta_d, system.law
     n_all = u.shape[0]
     R = np.zeros(n_all)
     m = n if with_tangent else 0
@@ -209,39 +244,37 @@ def assemble_system(u, v, dt, c_factor, beta_d, beam, link, contact, cstate, cpa
     K_uk = buf[m * ldab:m * (ldab + nk)].reshape((m, nk))
     K_ku = buf[m * (ldab + nk):m * (ldab + 2 * nk)].reshape((nk if with_tangent else 0, m))
     K_kk = buf[m * (ldab + 2 * nk):].reshape((nk, nk) if with_tangent else (0, 0))
-    dofs, X0a, X0b, EA, kb, targets = beam
-    U = _gather(u, dofs)
-    V = _gather(v, dofs)
-    f_e, K_e, local, length = corotational(X0a, X0b, U[:, :3], U[:, 3:], EA, kb,
-                                           V[:, :3], V[:, 3:], beta_d, c_factor, with_tangent)
-    _scatter_mapped(dofs, f_e, K_e, targets, R, buf, with_tangent)
-    ldofs, lX0a, lX0b, lEA, lkb, ltargets = link
-    if ldofs.shape[0] > 0:
-        Ul = _gather(u, ldofs)
+    leaves = system.leaves
+    f_e, K_e, local, length = leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent)
+    _scatter_mapped(leaves.dofs, f_e, K_e, leaves.targets, R, buf, with_tangent)
+    link = system.link
+    if link.dofs.shape[0] > 0:
+        Ul = _gather(u, link.dofs)
         still = np.zeros_like(Ul)           # the link is undamped (the leaves' signature)
-        f_l, K_l, _, _ = corotational(lX0a, lX0b, Ul[:, :3], Ul[:, 3:], lEA, lkb, still[:, :3],
-                                      still[:, 3:], 0.0, 0.0, with_tangent)
-        _scatter_mapped(ldofs, f_l, K_l, ltargets, R, buf, with_tangent)
-    X0c, offc, dofs_c, arc0, len0, side, ctargets = contact
-    f_old, S_old, stick_old = cstate
+        f_l, K_l, _, _ = corotational(link.X0a, link.X0b, Ul[:, :3], Ul[:, 3:], link.EA, link.kb,
+                                      still[:, :3], still[:, 3:], 0.0, 0.0, with_tangent)
+        _scatter_mapped(link.dofs, f_l, K_l, link.targets, R, buf, with_tangent)
+    c = system.contact
     fc, Kc, Cc, gap, Fn, S, ft, stick, xi = _contact_kernel(
-        X0c, _gather(u, dofs_c), _gather(v, dofs_c), offc, side, arc0, len0,
-        cparams[0], cparams[1], cparams[2], cparams[3], cparams[4], f_old, S_old, stick_old,
-        cmu[0], cmu[1], model, cparams[5], cparams[6], cparams[7], dt, with_tangent)
+        c.X0, _gather(u, c.dofs), _gather(v, c.dofs), c.offset, c.side, c.arc0, c.len0,
+        law.stiffness, law.exponent, law.linear_stiffness, law.damping, law.damping_ramp,
+        history.f, history.S, history.stick, system.mu_s, system.mu_d, system.friction_code,
+        law.stick_stiffness, law.stiction_velocity, law.transition_velocity, dt, with_tangent)
     if c_factor != 0.0 and with_tangent:
-        for c in range(Kc.shape[0]):            # Kc += c_factor·Cc as a loop (an array
+        for k in range(Kc.shape[0]):            # Kc += c_factor·Cc as a loop (an array
             for i in range(9):                  # expression compiles broadcasting code)
                 for j in range(9):
-                    Kc[c, i, j] += c_factor * Cc[c, i, j]
-    _scatter_mapped(dofs_c, fc, Kc, ctargets, R, buf, with_tangent)
+                    Kc[k, i, j] += c_factor * Cc[k, i, j]
+    _scatter_mapped(c.dofs, fc, Kc, c.targets, R, buf, with_tangent)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
-    sdofs, stargets = slider
+    sdofs, sslider = system.slider.dofs, history.slider
     if sdofs.shape[0] > 0:
         rx, rz = sdofs[0], sdofs[1]
         fs, Ks, s_ft, s_S, s_stick, s_N = joints_slider(
-            u[rx], u[rz], sstate[0], sstate[1], sstate[2] > 0.5, smu[0], smu[1], model,
-            cparams[5], dt, cparams[6], cparams[7], v[rz], beta_d, c_factor)
-        _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2), stargets, R,
-                        buf, with_tangent)
-    return (R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
-            s_ft, s_S, s_stick, s_N)
+            u[rx], u[rz], sslider[0], sslider[1], sslider[2] > 0.5, system.slider_mu_s,
+            system.slider_mu_d, system.friction_code, law.stick_stiffness, dt,
+            law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor)
+        _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2),
+                        system.slider.targets, R, buf, with_tangent)
+    return Evaluation(R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
+                      s_ft, s_S, s_stick, s_N)

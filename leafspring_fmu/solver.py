@@ -18,6 +18,7 @@ from scipy.linalg import lapack
 
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 from .jit import callee, inlined, kernel
+from .records import Jacobian
 
 
 @dataclass(frozen=True)
@@ -89,15 +90,41 @@ def same_values(a, b):
 
 @callee
 def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
-    """Generalized-α residual of the unknowns, (n,), and its max norm."""
+    """Generalized-α residual of the unknowns, (n,), and its max norm; ``mass`` the mass
+    rows of ``records.Control`` (n, 2km + 1): M[i, i + j − km] at [i, j]."""
     res = np.empty(n)
     norm = 0.0
+    km = mass.shape[1] // 2
     for i in range(n):
-        r = mass[i] * ((1.0 - alpha_m) * a[i] + alpha_m * a0[i]) + (1.0 - alpha_f) * R[i] + alpha_f * f0[i]
+        inertia = 0.0
+        for j in range(max(0, km - i), min(2 * km + 1, n + km - i)):
+            col = i + j - km
+            inertia += mass[i, j] * ((1.0 - alpha_m) * a[col] + alpha_m * a0[col])
+        r = inertia + (1.0 - alpha_f) * R[i] + alpha_f * f0[i]
         res[i] = r
         if not abs(r) <= norm:          # also catches NaN
             norm = abs(r) if r == r else np.inf
     return res, norm
+
+
+@callee
+def add_mass(band, mass, coef, weight, ku):
+    """The inertia term of the Jacobian: the diagonal coef·M_ii (n,) to hand to ``factor``
+    (as its ``diag``), and the off-diagonal coef·M_ij / weight added into ``band``
+    (n, ldab) (``factor`` scales the band by ``weight``); ``mass`` as
+    ``dynamic_residual``'s (lumped: nothing off the diagonal)."""
+    n = mass.shape[0]
+    km = mass.shape[1] // 2
+    diag = np.empty(n)
+    for i in range(n):
+        diag[i] = coef * mass[i, km]
+    if km > 0 and coef != 0.0:
+        for i in range(n):
+            for j in range(max(0, km - i), min(2 * km + 1, n + km - i)):
+                col = i + j - km
+                if col != i:
+                    band[col, ku + i - col] += coef * mass[i, j] / weight
+    return diag
 
 
 @kernel
@@ -312,36 +339,38 @@ def _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static):
 @callee
 def _mask(ev):
     """Friction and contact status of an evaluation: stick flags, closed flags, slider."""
-    stick, Fn = ev[12], ev[9]
+    stick, Fn = ev.stick, ev.F_n
     m = np.empty(2 * stick.shape[0] + 1, dtype=np.bool_)
     for i in range(stick.shape[0]):
         m[i] = stick[i]
         m[stick.shape[0] + i] = Fn[i] > 0.0
-    m[-1] = ev[16]
+    m[-1] = ev.slider_stick
     return m
 
 
 @inlined
-def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, have_lu, system,
-                 cstate, sstate):
-    """Modified Newton for one step (compiled): the factorised Jacobian ``lu`` is kept
-    across iterations and steps while the residual contracts by ``contraction`` per
+def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, history):
+    """Modified Newton for one step (compiled): the factorised Jacobian is kept across
+    iterations and steps while the residual contracts by ``control.contraction`` per
     iteration; otherwise the iterate goes back and takes a full Newton step, and a full
-    step that increases the residual is backtracked (down to ``min_step``). ``reach``:
-    the envelope of the LU (``factor``). u, v, a enter
-    as the predictor (knowns set) and are updated in place; ``lu``/``piv`` are only read
-    (a renewal allocates new factors, so a saved state keeps its own). control and
-    system as ``step_kernel.advance``; cstate: the committed contact (f, S, stick),
-    sstate the slider's [f, S, stick] (the arguments of ``assemble_system``).
-    Inlined into ``advance`` (its only caller): as a kernel of its own, the assembly,
+    step that increases the residual is backtracked (down to ``control.min_step``).
+
+    trial: ``records.Motion`` (u, v, a) entering as the predictor (knowns set), updated
+    in place; start: the Motion of the step's start and f0 its internal force; control
+    (``records.Control``), system (``records.System``), history (``records.History``:
+    the committed friction history); jacobian: ``records.Jacobian``, only read (a renewal
+    allocates new factors, so a saved state keeps its own). Inlined into
+    ``step_kernel.advance`` (its only caller): as a kernel of its own, the assembly,
     factorisations and solves it calls would be optimised and compiled once more.
-    Returns (status, iterations, evaluation tuple, lu, piv, have_lu, norm, scale)."""
-    (mass, alpha_m, alpha_f, beta, gamma, rtol, force_floor, max_iter, contraction, min_step,
-     _) = control
-    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
-     reach) = system
+    Returns (status, iterations, ``records.Evaluation``, the Jacobian, norm, scale)."""
+    u, v, a = trial
+    u0, v0, a0 = start
+    lu, piv, have_lu = jacobian
+    beta, gamma, alpha_f = control.beta, control.gamma, control.alpha_f
+    max_iter, min_step = control.max_iter, control.min_step
+    n, kl, ku, reach = system.n, system.kl, system.ku, system.reach
     c_factor = 0.0 if quasi_static else gamma / (beta * h)
-    mass_coef = 0.0 if quasi_static else (1.0 - alpha_m) / (beta * h * h)
+    mass_coef = 0.0 if quasi_static else (1.0 - control.alpha_m) / (beta * h * h)
     fresh = False
     norm_prev = np.inf
     step_length = 1.0
@@ -351,17 +380,15 @@ def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, hav
     have_last = False
     # the tangent is assembled only where a factorisation needs it: with a kept
     # Jacobian an iteration costs one residual evaluation
-    ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate, cparams, cmu,
-                         model, slider, sstate, smu, n, kl, ku, nk, not have_lu)
+    ev = assemble_system(u, v, h, c_factor, system, history, not have_lu)
     last_ev = ev
     res = np.zeros(n)
     last_res = res
     norm, scale = np.inf, 0.0
     for it in range(max_iter):
         if it > 0:
-            ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate, cparams,
-                                 cmu, model, slider, sstate, smu, n, kl, ku, nk, RESIDUAL_ONLY)
-        R = ev[0]
+            ev = assemble_system(u, v, h, c_factor, system, history, RESIDUAL_ONLY)
+        R = ev.R
         if quasi_static:
             res = R[:n].copy()
             norm = 0.0
@@ -369,15 +396,15 @@ def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, hav
                 if not abs(res[i]) <= norm:
                     norm = abs(res[i]) if res[i] == res[i] else np.inf
         else:
-            res, norm = dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n)
-        scale = force_floor
+            res, norm = dynamic_residual(control.mass, a, a0, R, f0, control.alpha_m, alpha_f, n)
+        scale = control.force_floor
         for i in range(n, R.shape[0]):
             scale = max(scale, abs(R[i]))
         mask = _mask(ev)
         settled = mask_prev.shape[0] == 0 or same_values(mask, mask_prev) or it >= max_iter // 2
-        if norm <= rtol * scale and settled:
-            return CONVERGED, it, ev, lu, piv, have_lu, norm, scale
-        if have_last and norm > contraction * norm_prev:
+        if norm <= control.rtol * scale and settled:
+            return CONVERGED, it, ev, Jacobian(lu, piv, have_lu), norm, scale
+        if have_last and norm > control.contraction * norm_prev:
             if not fresh:
                 copy_into(u, last_u)
                 copy_into(v, last_v)
@@ -396,21 +423,18 @@ def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, hav
         mask_prev = mask
         if not have_lu:
             if not np.isfinite(norm):
-                return NON_FINITE, it, ev, lu, piv, have_lu, norm, scale
-            if ev[1].shape[0] == 0:
-                ev = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
-                                     cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
-                                     TANGENT)
+                return NON_FINITE, it, ev, Jacobian(lu, piv, have_lu), norm, scale
+            if ev.band.shape[0] == 0:
+                ev = assemble_system(u, v, h, c_factor, system, history, TANGENT)
             weight = 1.0 if quasi_static else 1.0 - alpha_f
-            diag = np.zeros(n) if quasi_static else mass_coef * mass
-            lu, piv, ok = factor(ev[1], weight, diag, kl, ku, reach)     # the band is spent
+            diag = add_mass(ev.band, control.mass, mass_coef, weight, ku)
+            lu, piv, ok = factor(ev.band, weight, diag, kl, ku, reach)     # the band is spent
             if not ok:
-                band = assemble_system(u, v, h, c_factor, beta_d, beam, link, contact, cstate,
-                                       cparams, cmu, model, slider, sstate, smu, n, kl, ku, nk,
-                                       TANGENT)[1]
+                band = assemble_system(u, v, h, c_factor, system, history, TANGENT).band
+                diag = add_mass(band, control.mass, mass_coef, weight, ku)
                 lu, piv, ok = pivoted_factor(band, weight, diag, kl, ku)
             if not ok:
-                return SINGULAR, it, ev, lu, piv, False, norm, scale
+                return SINGULAR, it, ev, Jacobian(lu, piv, False), norm, scale
             have_lu = True
             fresh = True
         else:
@@ -424,4 +448,4 @@ def newton_solve(u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, hav
         du = solve(lu, kl, ku, reach, piv, -res)
         step_length = 1.0
         _newton_correct(u, v, a, du, u0, v0, a0, h, beta, gamma, n, quasi_static)
-    return NOT_CONVERGED, max_iter, ev, lu, piv, have_lu, norm, scale
+    return NOT_CONVERGED, max_iter, ev, Jacobian(lu, piv, have_lu), norm, scale

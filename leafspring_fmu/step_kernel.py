@@ -21,12 +21,14 @@ import numpy as np
 from numba import config as numba_config
 from numba import types
 from numba.experimental import structref
+from numba.extending import overload
 
 from .assembly import TANGENT, assemble_system
 from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
 from .outputs import ENERGY, FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL
 from .joints import SLIDER_PENALTY
+from .records import BeamOutputs, History, Jacobian, ModalOutputs, Motion, StepResult
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
 from .stress import summarise
@@ -42,15 +44,17 @@ WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see as
 
 class CarriedLayout:
     """Where the parts of a step's carried vector sit: u, v, a, f0 (n_all,), du/dz (n,),
-    committed contact friction force and slip (n_c,), outputs (n_out,), elastic local
-    beam forces (n_e, 3), element lengths (n_e,), dissipated energy (1,).
+    committed contact friction force and slip (n_c,), outputs (n_out,), the leaves'
+    ``local`` results (``local_shape``: beam (n_e, 3), modal (n_h, p)), their ``length``
+    results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``).
     ``offsets`` (12,) int: the start of each part and the total length, for the kernels."""
 
-    def __init__(self, n_all: int, n: int, n_c: int, n_out: int, n_e: int):
-        sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, 3 * n_e, n_e, 1)
+    def __init__(self, n_all: int, n: int, n_c: int, n_out: int, local_shape: tuple):
+        rows, cols = local_shape
+        sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
-        self._n_e = n_e
+        self._local_shape = (rows, cols)
 
     def pack(self, parts) -> np.ndarray:
         """The carried vector of ``parts`` (in the order above)."""
@@ -58,9 +62,9 @@ class CarriedLayout:
 
     def views(self, carried: np.ndarray) -> list:
         """The parts of ``carried`` (views, in the order above; ``local`` as
-        (n_e, 3), ``energy`` as a float)."""
+        ``local_shape``, ``energy`` as a float)."""
         parts = [carried[s] for s in self._slices]
-        parts[C_LOCAL] = parts[C_LOCAL].reshape(self._n_e, 3)
+        parts[C_LOCAL] = parts[C_LOCAL].reshape(self._local_shape)
         parts[C_ENERGY] = float(parts[C_ENERGY][0])
         return parts
 
@@ -139,65 +143,131 @@ def seat_moment(f_e, clamp_elems, X0, dofs, u, seat0, ix, iz):
     return M
 
 
-@kernel
-def beam_outputs(ev, u, energy, spec, out):
-    """All outputs of an evaluation tuple of ``assemble_system`` at u (n_all,) into
-    ``out``; spec = (support DOF indices, (clamp elements, their clamp-node X0 and DOFs,
-    seat point), stations, gauges)."""
-    idx, clamp, stations, gauges = spec
-    support_outputs(ev[0], u, idx, ev[14], ev[17], energy, out)
-    clamp_elems, clamp_X0, clamp_dofs, seat0 = clamp
-    out[MY] = seat_moment(ev[7], clamp_elems, clamp_X0, clamp_dofs, u, seat0,
-                          idx[SEAT_X], idx[SEAT_Z])
-    summarise(ev[5], ev[6], stations, gauges, out[STRESS:])
+def _beam_outputs(spec, ev, u, out):
+    idx = spec.support
+    out[MY] = seat_moment(ev.f_e, spec.clamp_elems, spec.clamp_X0, spec.clamp_dofs, u,
+                          spec.seat_point0, idx[SEAT_X], idx[SEAT_Z])
+    summarise(ev.local, ev.length, spec.stations, spec.gauges, out[STRESS:])
+
+
+def _modal_outputs_of(spec, ev, u, out):
+    _modal_outputs(spec, ev, u, out)
+
+
+def leaf_outputs(spec, ev, u, out):
+    """My and the stress outputs of the evaluation ``ev`` at u into ``out``, recovered as
+    ``spec`` says: ``records.BeamOutputs`` (beam end forces, ``stress.summarise``) or
+    ``records.ModalOutputs`` (half-body clamp forces, modal stress shapes). In compiled
+    code numba picks the structure's own by the type of ``spec``."""
+    (_beam_outputs if isinstance(spec, BeamOutputs) else _modal_outputs_of)(spec, ev, u, out)
+
+
+@overload(leaf_outputs, inline="always")
+def _leaf_outputs(spec, ev, u, out):
+    kind = getattr(spec, "instance_class", None)
+    return {BeamOutputs: _beam_outputs, ModalOutputs: _modal_outputs_of}.get(kind)
+
+
+@callee
+def _modal_outputs(spec, ev, u, out):
+    """``leaf_outputs`` of the modal fidelity: My about the seat point from the half-bodies'
+    forces at their clamp nodes (in the free frame, as the bodies' mass), the largest von
+    Mises stress of the nodes' modal stresses (its leaf, x), per leaf, and the gauges."""
+    f, local = ev.f_e, ev.local                          # (n_h, p)
+    S = spec.stress_shapes                               # (n_h, p, n_max, 6)
+    n_h, p, n_max, _ = S.shape
+    My = 0.0
+    for h in range(n_h):
+        rx = spec.clamp_X0[h, 0] - spec.seat_point0[0]
+        rz = spec.clamp_X0[h, 1] - spec.seat_point0[1]
+        My += f[h, 2] + rx * f[h, 1] - rz * f[h, 0]
+    out[MY] = My
+    n_leaf = 0
+    for h in range(n_h):
+        n_leaf = max(n_leaf, spec.half_leaf[h] + 1)
+    per_leaf = out[STRESS + 3:STRESS + 3 + n_leaf]
+    per_leaf[:] = 0.0
+    best, best_h, best_j = -1.0, 0, 0
+    sig = np.zeros(6)
+    for h in range(n_h):
+        for j in range(n_max):
+            if not spec.node_valid[h, j]:
+                continue
+            for c in range(6):
+                t = 0.0
+                for q in range(p):
+                    t += local[h, q] * S[h, q, j, c]
+                sig[c] = t
+            vm = np.sqrt(0.5 * ((sig[0] - sig[1]) ** 2 + (sig[1] - sig[2]) ** 2
+                                + (sig[2] - sig[0]) ** 2)
+                         + 3.0 * (sig[3] ** 2 + sig[4] ** 2 + sig[5] ** 2))
+            if vm > best:
+                best, best_h, best_j = vm, h, j
+            k = spec.half_leaf[h]
+            if vm > per_leaf[k]:
+                per_leaf[k] = vm
+    out[STRESS] = best
+    out[STRESS + 1] = spec.half_leaf[best_h] + 1
+    out[STRESS + 2] = spec.node_x0[best_h, best_j]
+    gauges = out[STRESS + 3 + n_leaf:]
+    for g in range(spec.gauge_half.shape[0]):
+        h = spec.gauge_half[g]
+        t = 0.0
+        for q in range(p):
+            t += local[h, q] * spec.gauge_vectors[g, q]
+        gauges[g] = t
 
 
 @kernel
-def commit_history(F_n, f_t, stick, S, xi, slider_ft, slider_S, slider_stick, slider_N, history,
-                   model, k_t, cand_lo, cand_hi):
-    """Friction history after a converged step from the evaluation there (contact normal
-    force, friction force, stick flag, slip, segment coordinate (n_c,); the slider's
-    friction force, slip, stick flag and normal force) and the ``history`` the step
-    started from = (contact f, S, stick, element (n_c,), slider [f, S, stick]).
-    Returns the new history (5 entries) and the friction work of the step (J). A contact
-    that slid off its master segment moves to the neighbour (within cand_lo..cand_hi);
-    without a slider (shackle) its entries are zero and it commits nothing."""
-    f_old, S_old, _, elem_old, slider_old = history
-    f, stick_new, S_new, work = friction_commit(model, k_t, f_old, S_old, F_n, f_t, stick, S)
+def write_outputs(ev, u, energy, spec, out):
+    """All outputs of the evaluation ``ev`` (``records.Evaluation``) at u (n_all,) into
+    ``out`` (``outputs.OutputLayout``): the supports' and the leaves' (``leaf_outputs``)."""
+    support_outputs(ev.R, u, spec.support, ev.slider_f_t, ev.slider_N, energy, out)
+    leaf_outputs(spec, ev, u, out)
+
+
+@kernel
+def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
+    """Friction history after a converged step from the evaluation ``ev`` there and the
+    ``history`` the step started from (``records.History``), with the friction law
+    ``law`` (``friction.MODEL_CODES``) of stick stiffness k_t. Returns the new History and
+    the friction work of the step (J). A contact that slid off its master segment moves
+    to the neighbour (within cand_lo..cand_hi); without a slider (shackle) its entries
+    are zero and it commits nothing."""
+    f, stick_new, S_new, work = friction_commit(law, k_t, history.f, history.S, ev.F_n, ev.f_t,
+                                                ev.stick, ev.S)
+    elem_old, xi = history.elem, ev.xi
     elem = elem_old.copy()
     for c in range(elem.shape[0]):
         move = -1 if xi[c] < 0.0 else (1 if xi[c] > 1.0 else 0)
         elem[c] = min(max(elem_old[c] + move, cand_lo[c]), cand_hi[c])
+    slider_old = history.slider
     sf, sstick, sS, sw = friction_commit(
-        model, k_t, slider_old[0:1], slider_old[1:2], np.array([slider_N]), np.array([slider_ft]),
-        np.array([slider_stick]), np.array([slider_S]))
+        law, k_t, slider_old[0:1], slider_old[1:2], np.array([ev.slider_N]),
+        np.array([ev.slider_f_t]), np.array([ev.slider_stick]), np.array([ev.slider_S]))
     slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0])
-    return f, S_new, stick_new, elem, slider, work + sw
+    return History(f, S_new, stick_new, elem, slider), work + sw
 
 
 @kernel
-def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, lu, piv,
-            have_lu, constants, history, layout, with_stiffness):
-    """One step of size h (s) from (u0, v0, a0, f0) (n_all,) while the seat ramps to
-    z_end (and x_end if prescribed): predictor, modified Newton (``solver.newton_solve``
-    with the kept factors lu/piv if ``have_lu``), friction commit, outputs.
+def advance(start, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, jacobian,
+            constants, history, layout, with_stiffness):
+    """One step of size h (s) from ``start`` (``records.Motion`` of all DOFs) with internal
+    force f0 while the seat ramps to z_end (and x_end if prescribed): predictor, modified
+    Newton (``solver.newton_solve``, with the kept ``jacobian`` (``records.Jacobian``) if
+    it is valid), friction commit, outputs.
 
-    control = (lumped mass (n,), α_m, α_f, β, γ, rtol, force floor (N), max iterations,
-    contraction, shortest step, smallest seat increment for the secant du/dz (m));
-    system = (β_d, beam, link, contact, contact params, (μ_s, μ_d), law code, slider,
-    slider (μ_s, μ_d), n, kl, ku, n_known, candidate element range lo, hi, LU envelope)
-    as ``assembly.assemble_system`` and ``solver.factor`` and spec as ``beam_outputs``,
-    both in ``constants`` (``StepConstants``); history = (contact f, S, stick, element,
-    slider [f, S, stick]); layout: the ``CarriedLayout.offsets``.
-    Returns (status, iterations, residual norm, force scale, carried vector (u, v, a, the
-    new f0, du/dz, contact f and S, outputs, local forces, lengths, energy), lu, piv,
-    have_lu, stick, element, slider [f, S, stick] (the history's own arrays where they did
-    not change), static stiffness (N/m, ``static_stiffness``; NaN unless
-    ``with_stiffness``)). The carried vector is only meaningful if the step converged."""
-    _, _, _, beta, gamma, _, _, _, _, _, secant_min_dz = control
+    control: ``records.Control``; constants (``StepConstants``): the ``records.System``
+    and the output spec (``records.BeamOutputs`` or ``ModalOutputs``); history: the
+    committed ``records.History``; layout: the ``CarriedLayout.offsets``. Returns a
+    ``records.StepResult``: the carried vector (u, v, a, the new f0, du/dz, contact f and
+    S, outputs, local results, energy) is only meaningful if the step converged; the new
+    history holds the old one's arrays where they did not change; the static stiffness
+    (``static_stiffness``) is NaN unless ``with_stiffness``."""
     system, spec = constants.system, constants.spec
-    _, _, _, _, cparams, _, model, _, _, n, _, _, _, cand_lo, cand_hi, _ = system
-    idx = spec[0]
+    u0, v0, a0 = start
+    n = system.n
+    idx = spec.support
     iz, ix = idx[SEAT_Z], idx[SEAT_X]
     carried = np.zeros(layout[-1])
     u = carried_part(carried, layout, C_U)
@@ -214,37 +284,36 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, contr
     else:
         for i in range(n, u.shape[0]):
             v[i] = (u[i] - u0[i]) / h
-        newmark_predict(u, v, a, u0, v0, a0, dudz0, dz - h * v0[iz], h, beta, gamma, n)
-    f_c, S_c, stick_c, elem_c, slider_c = history
-    status, its, ev, lu, piv, have_lu, norm, scale = newton_solve(
-        u, v, a, u0, v0, a0, f0, h, quasi_static, control, lu, piv, have_lu, system,
-        (f_c, S_c, stick_c), slider_c)
+        newmark_predict(u, v, a, u0, v0, a0, dudz0, dz - h * v0[iz], h, control.beta,
+                        control.gamma, n)
+    status, its, ev, jac, norm, scale = newton_solve(
+        Motion(u, v, a), start, f0, h, quasi_static, control, jacobian, system, history)
     if status != CONVERGED:
-        return (status, its, norm, scale, carried, lu, piv, have_lu, stick_c, elem_c, slider_c,
-                np.nan)
+        return StepResult(status, its, norm, scale, carried, jac, history, np.nan)
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
-    copy_into(carried_part(carried, layout, C_F0), ev[0])
+    copy_into(carried_part(carried, layout, C_F0), ev.R)
     dudz = carried_part(carried, layout, C_DUDZ)
-    if abs(dz) > secant_min_dz:
+    if abs(dz) > control.secant_min_dz:
         for i in range(n):
             dudz[i] = (u[i] - u0[i]) / dz          # secant predictor of the next step
     else:
         copy_into(dudz, dudz0)
-    f, S, stick, elem, slider_new, work = commit_history(
-        ev[9], ev[11], ev[12], ev[10], ev[13], ev[14], ev[15], ev[16], ev[17], history, model,
-        cparams[5], cand_lo, cand_hi)
-    copy_into(carried_part(carried, layout, C_CONTACT_F), f)
-    copy_into(carried_part(carried, layout, C_CONTACT_S), S)
-    copy_into(carried_part(carried, layout, C_LOCAL), ev[5].ravel())
-    copy_into(carried_part(carried, layout, C_LENGTH), ev[6])
+    new, work = commit_history(ev, history, system.friction_code, system.law.stick_stiffness,
+                               system.cand_lo, system.cand_hi)
+    copy_into(carried_part(carried, layout, C_CONTACT_F), new.f)
+    copy_into(carried_part(carried, layout, C_CONTACT_S), new.S)
+    copy_into(carried_part(carried, layout, C_LOCAL), ev.local.ravel())
+    copy_into(carried_part(carried, layout, C_LENGTH), ev.length)
     energy = energy0 + work
     carried_part(carried, layout, C_ENERGY)[0] = energy
-    beam_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
+    write_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
     stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
-    return (status, its, norm, scale, carried, lu, piv, have_lu, unchanged_or(stick_c, stick),
-            unchanged_or(elem_c, elem), unchanged_or(slider_c, slider_new), stiffness)
+    kept = History(carried_part(carried, layout, C_CONTACT_F),
+                   carried_part(carried, layout, C_CONTACT_S), unchanged_or(history.stick, new.stick),
+                   unchanged_or(history.elem, new.elem), unchanged_or(history.slider, new.slider))
+    return StepResult(status, its, norm, scale, carried, jac, kept, stiffness)
 
 
 @inlined
@@ -254,25 +323,19 @@ def static_stiffness(u, h, system, history, seat_z):
     K_zz − K_zu·K_uu⁻¹·K_uz (one assembly and factorisation). NaN if K_uu is singular.
     system, history as ``advance``; seat_z: the seat's DOF. Inlined into ``advance`` (as
     ``newton_solve``); called from Python it is a kernel of its own."""
-    (beta_d, beam, link, contact, cparams, cmu, model, slider, smu, n, kl, ku, nk, _, _,
-     reach) = system
-    f_c, S_c, stick_c, _, slider_c = history
-    ev = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
-                         (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu, n, kl,
-                         ku, nk, TANGENT)
-    lu, piv, ok = factor(ev[1], 1.0, np.zeros(n), kl, ku, reach)
+    n, kl, ku, reach = system.n, system.kl, system.ku, system.reach
+    ev = assemble_system(u, np.zeros_like(u), h, 0.0, system, history, TANGENT)
+    lu, piv, ok = factor(ev.band, 1.0, np.zeros(n), kl, ku, reach)
     if not ok:                                      # needs pivoting: K_uu again
-        band = assemble_system(u, np.zeros_like(u), h, 0.0, beta_d, beam, link, contact,
-                               (f_c, S_c, stick_c), cparams, cmu, model, slider, slider_c, smu,
-                               n, kl, ku, nk, TANGENT)[1]
+        band = assemble_system(u, np.zeros_like(u), h, 0.0, system, history, TANGENT).band
         lu, piv, ok = pivoted_factor(band, 1.0, np.zeros(n), kl, ku)
     if not ok:
         return np.nan
     iz = seat_z - n
-    K_uz = np.ascontiguousarray(ev[2][:, iz])
+    K_uz = np.ascontiguousarray(ev.K_uk[:, iz])
     if piv[0] == 0:                                  # unpivoted: the seat's half of a solve
-        return ev[4][iz, iz] - profile_bilinear(lu, kl, ku, reach, K_uz, ev[3][iz])
-    return ev[4][iz, iz] - np.dot(ev[3][iz], solve(lu, kl, ku, reach, piv, K_uz))
+        return ev.K_kk[iz, iz] - profile_bilinear(lu, kl, ku, reach, K_uz, ev.K_ku[iz])
+    return ev.K_kk[iz, iz] - np.dot(ev.K_ku[iz], solve(lu, kl, ku, reach, piv, K_uz))
 
 
 @kernel
@@ -282,38 +345,38 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout
     and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
     z, x (n,), slip, stick, friction force (n, n_c)).
 
-    carried = (carried vector (``CarriedLayout``), t, history) at sample k0 − 1;
-    jacobian = (lu, piv, have_lu, step size it is for); control, constants, layout as
-    ``advance``. Stops after the last sample, at a step that does not converge (for
-    Python to cut it) or after a step that moved a contact to another segment (the
+    carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
+    k0 − 1; jacobian = (``records.Jacobian``, step size it is for); control, constants,
+    layout as ``advance``. Stops after the last sample, at a step that does not converge
+    (for Python to cut it) or after a step that moved a contact to another segment (the
     system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
     the history and size of the last step)."""
     flat, t, history = carried
-    lu, piv, have_lu, h_lu = jacobian
+    jac, h_lu = jacobian
     outputs, stiffness, t_rec, z_rec, x_rec, slip, stick, friction = record
-    idx = constants.spec[0]
+    idx = constants.spec.support
     before, h_last = history, 0.0
     for k in range(k0, h.shape[0]):
-        keep = have_lu and (quasi_static or h[k] == h_lu)
-        r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
-                    carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
-                    carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
-                    z[k], x[k], h[k], quasi_static, control, lu, piv, keep, constants, history,
-                    layout, WITH_STIFFNESS)
-        if r[0] != CONVERGED:
-            return (k, True, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
-        flat, lu, piv, have_lu = r[4], r[5], r[6], r[7]
+        keep = jac.have and (quasi_static or h[k] == h_lu)
+        r = advance(Motion(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
+                           carried_part(flat, layout, C_A)),
+                    carried_part(flat, layout, C_F0), carried_part(flat, layout, C_DUDZ),
+                    carried_part(flat, layout, C_ENERGY)[0], z[k], x[k], h[k], quasi_static,
+                    control, Jacobian(jac.lu, jac.piv, keep), constants, history, layout,
+                    WITH_STIFFNESS)
+        if r.status != CONVERGED:
+            return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
+        flat, jac = r.carried, r.jacobian
         before, h_last, h_lu = history, h[k], h[k]
-        history = (carried_part(flat, layout, C_CONTACT_F), carried_part(flat, layout, C_CONTACT_S),
-                   r[8], r[9], r[10])
+        history = r.history
         t += h[k]
         copy_into(outputs[k], carried_part(flat, layout, C_OUTPUTS))
-        stiffness[k] = r[11]
+        stiffness[k] = r.stiffness
         u = carried_part(flat, layout, C_U)
         t_rec[k], z_rec[k], x_rec[k] = t, u[idx[SEAT_Z]], u[idx[SEAT_X]]
-        copy_into(friction[k], history[0])
-        copy_into(slip[k], history[1])
-        copy_into(stick[k], history[2])
-        if np.any(history[3] != before[3]):
-            return (k + 1, False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
-    return (h.shape[0], False, (flat, t, history), (lu, piv, have_lu, h_lu), before, h_last)
+        copy_into(friction[k], history.f)
+        copy_into(slip[k], history.S)
+        copy_into(stick[k], history.stick)
+        if np.any(history.elem != before.elem):
+            return (k + 1, False, (flat, t, history), (jac, h_lu), before, h_last)
+    return (h.shape[0], False, (flat, t, history), (jac, h_lu), before, h_last)

@@ -39,7 +39,12 @@ from typing import Optional
 
 import numpy as np
 
-from .step_kernel import commit_history
+from . import step_kernel
+from .assembly import assemble_system
+from .contact import ContactResult
+from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, Motion, System
+from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
+from .step_kernel import commit_history, run, static_stiffness, write_outputs
 
 MAX_NEWTON = 25
 MAX_CUTS = 10                   # step cut down to h / 2**10
@@ -50,6 +55,47 @@ SECANT_MIN_DZ_DYNAMIC = 1e-5    # m: in dynamics (smaller increments carry leaf 
 MIN_STEP_LENGTH = 1.0 / 16     # shortest backtracked Newton step
 CONTRACTION = 0.2               # renew the Jacobian when the residual falls slower than this
 FORCE_FLOOR = 1e3               # N: smallest force scale (so an unloaded spring converges)
+
+
+NEWTON_FAILURES = {NOT_CONVERGED: "no convergence in {} iterations",
+                   SINGULAR: "singular Jacobian", NON_FINITE: "non-finite residual"}
+NO_LINK = BeamLeaves(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 2)), np.zeros((0, 2)),
+                     np.zeros(0), np.zeros((0, 2, 2)), np.zeros((0, 6, 6), dtype=np.int64))
+
+
+def controls(mass_rows: np.ndarray, integrator) -> dict:
+    """The ``records.Control`` of quasi-static (True) and dynamic (False) steps with the
+    mass rows (n, 2km + 1) of a structure and its generalized-α ``integrator``."""
+    ga = integrator
+    return {qs: Control(np.ascontiguousarray(mass_rows), ga.alpha_m, ga.alpha_f, ga.beta,
+                        ga.gamma, RTOL_STATIC if qs else RTOL_DYNAMIC, FORCE_FLOOR, MAX_NEWTON,
+                        CONTRACTION, MIN_STEP_LENGTH,
+                        SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC) for qs in (False, True)}
+
+
+def make_system(structure, leaves, link, contacts, slider) -> System:
+    """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
+    these leaves, shackle link, contacts and slider."""
+    d = structure.design
+    c, fr = d.contact, d.friction
+    law = ContactLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp,
+                     fr.stick_stiffness, fr.stiction_velocity, fr.transition_velocity)
+    n_c = structure.n_contacts
+    asm = structure.asm
+    return System(d.material.stiffness_damping, leaves, link, contacts, law,
+                  np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
+                  structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
+                  structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.cand_lo,
+                  structure.cand_hi, structure.dofs.reach)
+
+
+def evaluation_dict(ev, with_slider: bool) -> dict:
+    """The dict of ``evaluate`` (the interface above) of a ``records.Evaluation``."""
+    contact = ContactResult(f=None, K=None, C=None, gap=ev.gap, F_n=ev.F_n, S=ev.S, f_t=ev.f_t,
+                            stick=ev.stick, xi=ev.xi)
+    slider = (ev.slider_f_t, ev.slider_S, ev.slider_stick, ev.slider_N) if with_slider else None
+    return dict(R=ev.R, band=ev.band.T, K_uk=ev.K_uk, K_ku=ev.K_ku, K_kk=ev.K_kk, local=ev.local,
+                length=ev.length, contact=contact, slider=slider, f_e=ev.f_e, raw=ev)
 
 
 class NotConverged(Exception):
@@ -101,25 +147,23 @@ class FrictionHistory:
                    state.slider_f, state.slider_S, state.slider_stick)
 
 
-def history_arrays(state) -> tuple:
+def history_arrays(state) -> History:
     """The friction history of ``state`` (a State or FrictionHistory) as the compiled
-    kernels take it: (contact f, S, stick, element (n_c,), slider [f, S, stick])."""
-    return (state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
-            np.array([state.slider_f, state.slider_S, float(state.slider_stick)]))
+    kernels take it (``records.History``)."""
+    return History(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
+                   np.array([state.slider_f, state.slider_S, float(state.slider_stick)]))
 
 
 def commit(structure, state, ev) -> None:
     """Friction history and dissipated energy of the converged evaluation ``ev`` of
     ``structure`` into ``state`` (which holds the previous step's history on entry)."""
-    c = ev["contact"]
-    s_ft, s_S, s_stick, s_N = ev["slider"] if ev["slider"] is not None else (0.0, 0.0, True, 0.0)
-    f, S, stick, elem, slider, work = commit_history(
-        c.F_n, c.f_t, c.stick, c.S, c.xi, s_ft, s_S, s_stick, s_N, history_arrays(state),
-        structure.friction_code, structure.design.friction.stick_stiffness, structure.cand_lo,
-        structure.cand_hi)
-    state.contact_f, state.contact_S, state.contact_stick, state.contact_elem = f, S, stick, elem
-    state.slider_f, state.slider_S, state.slider_stick = (float(slider[0]), float(slider[1]),
-                                                          bool(slider[2] > 0.5))
+    new, work = commit_history(ev["raw"], history_arrays(state), structure.friction_code,
+                               structure.design.friction.stick_stiffness, structure.cand_lo,
+                               structure.cand_hi)
+    state.contact_f, state.contact_S, state.contact_stick, state.contact_elem = (
+        new.f, new.S, new.stick, new.elem)
+    state.slider_f, state.slider_S, state.slider_stick = (float(new.slider[0]), float(new.slider[1]),
+                                                          bool(new.slider[2] > 0.5))
     state.energy += work
 
 
@@ -137,3 +181,123 @@ def range_problems(name, values, lo, hi, what) -> list:
         return []
     i = int(bad[0])
     return [f"array {name!r}[{i}] = {int(values[i])}: allowed range [{int(lo[i])}, {int(hi[i])}] ({what})"]
+
+
+class CompiledStructure:
+    """What the back ends share: the evaluation (``assembly.assemble_system``), the trial
+    step (``step_kernel.advance``: one predictor, one Newton, the friction commit, the
+    outputs), the rig loop (``step_kernel.run``), the static stiffness and the kept
+    Jacobian's arrays, all on the ``records`` a back end builds. A subclass sets
+    ``dofs``, ``asm``, ``n_contacts``, ``cand_lo``, ``cand_hi``, ``friction_code``,
+    ``has_slider``, ``_control`` (``controls``), ``_layout`` (``step_kernel.CarriedLayout``),
+    ``_output_spec``, ``_no_factors`` and supplies ``_system(state)`` and
+    ``_constants(state)`` (the ``records.System`` and ``step_kernel.StepConstants`` for
+    the master elements of ``state``)."""
+    jacobian_key_prefix = ()        # jacobian_key = prefix + (quasi_static, h)
+
+    def evaluate(self, u, v, state, dt, damping_factor=0.0) -> dict:
+        """Internal forces and tangents at u, v with the friction history of ``state``
+        (the dict of ``structure.py``; the compiled ``records.Evaluation`` under "raw")."""
+        return evaluation_dict(assemble_system(u, v, dt, damping_factor, self._system(state),
+                                               history_arrays(state), True),
+                               with_slider=self.has_slider)
+
+    def outputs(self, state, ev) -> np.ndarray:
+        """The outputs vector of the evaluation ``ev`` at ``state``."""
+        out = np.zeros(self.output_layout.size)
+        write_outputs(ev["raw"], state.u, state.energy, self._output_spec, out)
+        return out
+
+    def static_stiffness(self, u, before, h) -> float:
+        """dFz/dz at u after a step of size h from the friction history ``before``."""
+        return float(static_stiffness(u, h, self._system(before), history_arrays(before),
+                                      self.dofs.seat_z))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False) -> State:
+        """One step in the compiled kernel (with the static stiffness in the same call if
+        ``with_stiffness``); the new State. Raises NotConverged."""
+        key = (True, 0.0) if quasi_static else (False, h)
+        have_lu = state.jacobian is not None and state.jacobian_key == key
+        lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
+        before = history_arrays(state)                               # allocates new factors
+        r = step_kernel.advance(
+            Motion(state.u, state.v, state.a), state.f0, state.dudz, state.energy, z_end, x_end,
+            h, quasi_static, self._control[quasi_static], Jacobian(lu, piv, have_lu),
+            self._constants(state), before, self._layout.offsets, with_stiffness)
+        if r.status != CONVERGED:
+            raise NotConverged(f"{NEWTON_FAILURES[r.status].format(MAX_NEWTON)} (residual {r.norm:.3g} N, "
+                               f"tolerance {self._control[quasi_static].rtol * r.scale:.3g} N)")
+        return self._state_of(r.carried, state.t + h, r.history, r.jacobian, before, h,
+                              quasi_static, r.stiffness if with_stiffness else None)
+
+    def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
+        """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
+        recorder's arrays; returns (next k, whether step ``next k`` failed, the State)."""
+        key = (True, 0.0) if quasi_static else (False, float(h[k]))
+        have_lu = state.jacobian is not None and state.jacobian_key == key
+        lu, piv = state.jacobian if have_lu else self._no_factors
+        k_next, failed, (carried, t, history), (jacobian, _), before, h_last = run(
+            k, h, z, x, quasi_static, (self._carried(state), state.t, history_arrays(state)),
+            (Jacobian(lu, piv, have_lu), key[1]), self._control[quasi_static],
+            self._constants(state), self._layout.offsets, record.arrays)
+        if k_next > k:
+            state = self._state_of(carried, t, history, jacobian, before, h_last,
+                                   quasi_static, record.stiffness[k_next - 1])
+        return k_next, failed, state
+
+    def _carried(self, state) -> np.ndarray:
+        """The carried vector (``step_kernel.CarriedLayout``) of ``state``."""
+        local, length = state.field_forces
+        return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
+                                  state.contact_f, state.contact_S, state.outputs, local,
+                                  length, state.energy])
+
+    def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
+                  stiffness) -> State:
+        """The State after a compiled step (``step_kernel.advance``, ``run``): its carried
+        vector, time, the new friction history (``records.History``; f and S are the carried
+        vector's), the ``records.Jacobian``, ``before`` the history the last step (of size
+        h) started from; stiffness None if not computed."""
+        u, v, a, f0, dudz, f, S, outputs, local, length, energy = self._layout.views(carried)
+        stick, elem, slider = history.stick, history.elem, history.slider
+        lu, piv, have_lu = jacobian
+        f_b, S_b, stick_b, elem_b, slider_b = before
+        slider_f, slider_S, slider_stick = slider.tolist()
+        slider_f_b, slider_S_b, slider_stick_b = slider_b.tolist()
+        return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
+                     contact_elem=elem, slider_f=slider_f, slider_S=slider_S,
+                     slider_stick=slider_stick > 0.5, energy=energy, dudz=dudz,
+                     stiffness=None if stiffness is None else float(stiffness),
+                     tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, slider_f_b, slider_S_b,
+                                              slider_stick_b > 0.5), h),
+                     jacobian=(lu, piv) if have_lu else None,
+                     jacobian_key=(True, 0.0) if quasi_static else (False, h),
+                     outputs=outputs, field_forces=(local, length))
+
+    # ------------------------------------------------------------------ the kept Jacobian
+    def jacobian_arrays(self, jacobian) -> tuple:
+        """The kept Jacobian's factors (None: zeros) as (lu (n, 2kl+ku+1), piv (n,) int32):
+        LAPACK's pivoted band LU (``solver.lapack_band``, 1-based pivots), or the LU
+        without pivoting (n, kl+ku+1) in its last columns with piv all 0."""
+        n, kl, ku = self.dofs.n_unknown, self.asm.kl, self.asm.ku
+        lu, piv = np.zeros((n, 2 * kl + ku + 1)), np.zeros(n, dtype=np.int32)
+        if jacobian is not None:
+            factors, pivots = jacobian
+            lu[:, lu.shape[1] - factors.shape[1]:] = factors
+            piv[:] = pivots
+        return lu, piv
+
+    def jacobian_of(self, lu, piv):
+        """The kept Jacobian of the arrays of ``jacobian_arrays``."""
+        return (lu, piv) if piv.any() else (np.ascontiguousarray(lu[:, self.asm.kl:]), piv)
+
+    def pivot_problems(self, piv) -> list:
+        """Problems of the pivots (n,) of ``jacobian_arrays``: all 0, or LAPACK's (row
+        j + 1 swapped with row piv[j] in [j + 1, min(n, j + 1 + kl)], 1-based)."""
+        if not piv.any():
+            return []
+        first = np.arange(1, len(piv) + 1)
+        return range_problems("jacobian.piv", piv, first, np.minimum(len(piv), first + self.asm.kl),
+                              "LAPACK's 1-based band pivots, or all 0")
+

@@ -169,8 +169,8 @@ def test_bad_inputs_leave_the_state_unchanged():
 
 
 def test_convergence_error_names_time_and_deflection(monkeypatch):
-    import leafspring_fmu.beam_structure as beam_structure
-    monkeypatch.setattr(beam_structure, "MAX_NEWTON", 1)   # read when the spring is made
+    import leafspring_fmu.structure as structure
+    monkeypatch.setattr(structure, "MAX_NEWTON", 1)     # read when the spring is made
     spring = LeafSpring("taper-4leaf")
     with pytest.raises(ConvergenceError, match="z = 0 m"):
         spring.step(1.0, 0.05, quasi_static=True)

@@ -43,32 +43,26 @@ damping stiffness-proportional as the beam's.
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from ..jit import kernel
-from .. import joints
-from ..assembly import BandedAssembler, DofMap
-from ..contact import NormalLaw, node_to_segment
+from ..assembly import BandedAssembler, DofMap, envelope
 from ..errors import DesignError
 from ..friction import MODEL_CODES
-from ..outputs import MY, N_SCALAR, STRESS, OutputLayout
-from ..solver import BandedLU, newmark_predict
-from ..step_kernel import support_outputs
+from ..outputs import OutputLayout
+from ..records import Contacts, ModalLeaves, ModalOutputs, Slider
+from ..step_kernel import CarriedLayout, step_constants
 from ..stress import StressField
-from ..structure import (CONTRACTION, FORCE_FLOOR, MAX_NEWTON, RTOL_DYNAMIC, RTOL_STATIC,
-                         SECANT_MIN_DZ, SECANT_MIN_DZ_DYNAMIC, NotConverged, commit, keep_tangent,
-                         range_problems)
+from ..structure import NO_LINK, CompiledStructure, controls, make_system
 from .assembly import von_mises
+from .corotated import corotated_halves  # noqa: F401  (the kernel, also imported from here)
 from .body import cached_reduced_spring, design_hash, load as load_body
 from .reduction import DEFAULT_CUTOFF_HZ, ReducedSpring
 from .spring import tip_contacts
 
-COMPLEX_STEP = 1e-30
 PATCH_HALF_LENGTH = 0.1   # m: half length of the rigid flat master patch (slip is mm)
 SIDES = ((1, "front"), (-1, "rear"))
 
@@ -252,155 +246,6 @@ def half_bodies(spring: ReducedSpring) -> HalfBodies:
                       tuple(out["stress"]), tuple(out["displacement"]), leak, H, off)
 
 
-# --------------------------------------------------------------------------- kernel
-@kernel
-def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
-    """Internal force f (complex, (p,)) and linear-equivalent local coordinates dl of one
-    co-rotated half-body at coordinates q (complex, (p,)); returns the chord rotation α.
-
-    d: the measured local coordinates (the body turned back by α, free axes). With
-    ``order2`` the linear body sees dl = d + c(d), c_i = ½ (dᵀH_i,x d, dᵀH_i,z d) + ½ θ̄_i² o_i
-    at node i: the second-order shortening of the path from C to node i when its sections
-    turn by φ(s) = Σ φ_j(s) d_j (−½φ² t₀ per unit length, H = ∫ φφᵀ t₀ ds) and of the node's
-    offset o_i from the centroid line, which a body linear in the chord frame misses when
-    the camber flattens. Energy ½ dlᵀ K dl, f = (∂d/∂q)ᵀ (∂dl/∂d)ᵀ (K dl + kr), kr = β_d K ḋl the structural
-    damping (a constant in the complex-step tangent). ``sv``, ``s0``, ``hd`` are scratch."""
-    xc = X0[0, 0] + q[0]
-    zc = X0[0, 1] + q[1]
-    dx0 = X0[1, 0] - X0[0, 0]
-    dz0 = X0[1, 1] - X0[0, 1]
-    dx = X0[1, 0] + q[3] - xc
-    dz = X0[1, 1] + q[4] - zc
-    alpha = np.arctan((dx0 * dz - dz0 * dx) / (dx0 * dx + dz0 * dz))
-    c, s = np.cos(alpha), np.sin(alpha)
-    L2 = dx * dx + dz * dz
-    for j in range(f.shape[0]):
-        f[j] = 0.0
-        d[j] = 0.0
-    d[2] = q[2] - alpha
-    for i in range(1, nn):
-        rx = X0[i, 0] + q[3 * i] - xc
-        rz = X0[i, 1] + q[3 * i + 1] - zc
-        d[3 * i] = c * rx + s * rz - (X0[i, 0] - X0[0, 0])
-        d[3 * i + 1] = -s * rx + c * rz - (X0[i, 1] - X0[0, 1])
-        d[3 * i + 2] = q[3 * i + 2] - alpha
-    for j in range(3 * nn, nq):
-        d[j] = q[j]
-    for j in range(nq):
-        dl[j] = d[j]
-    if order2:
-        for i in range(1, nn):
-            th2 = 0.5 * d[3 * i + 2] * d[3 * i + 2]
-            for k in range(2):
-                acc = 0.0 * alpha
-                for a in range(nq):
-                    t = 0.0 * alpha
-                    for b in range(nq):
-                        t += H[i, k, a, b] * d[b]
-                    hd[i, k, a] = t
-                    acc += d[a] * t
-                dl[3 * i + k] += 0.5 * acc + th2 * off[i, k]
-    for a in range(nq):
-        t = 0.0 * alpha
-        for b in range(nq):
-            t += K[a, b] * dl[b]
-        sv[a] = t + kr[a]
-        s0[a] = t + kr[a]
-    if order2:                                            # sv <- (∂dl/∂d)ᵀ K dl
-        for i in range(1, nn):
-            for k in range(2):
-                w = s0[3 * i + k]
-                for a in range(nq):
-                    sv[a] += w * hd[i, k, a]
-                sv[3 * i + 2] += w * d[3 * i + 2] * off[i, k]
-    g = -0.0 * alpha                                      # coefficient of ∂α/∂q
-    for a in range(nq):
-        sa = sv[a]
-        if a < 3:
-            if a == 2:
-                f[2] += sa
-                g -= sa
-        elif a < 3 * nn:
-            i = a // 3
-            r = a % 3
-            if r == 2:
-                f[a] += sa
-                g -= sa
-            else:
-                lx = d[3 * i] + (X0[i, 0] - X0[0, 0])
-                lz = d[3 * i + 1] + (X0[i, 1] - X0[0, 1])
-                if r == 0:                               # s_u,x: R e_x = (c, s); ∂ū/∂α = (lz, −lx)
-                    fx, fz = c * sa, s * sa
-                    g += lz * sa
-                else:                                    # R e_z = (−s, c)
-                    fx, fz = -s * sa, c * sa
-                    g -= lx * sa
-                f[3 * i] += fx
-                f[3 * i + 1] += fz
-                f[0] -= fx
-                f[1] -= fz
-        else:
-            f[a] += sa
-    f[0] += g * dz / L2
-    f[1] -= g * dx / L2
-    f[3] -= g * dz / L2
-    f[4] += g * dx / L2
-    return alpha
-
-
-@kernel
-def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor):
-    """All half-bodies at once: internal force (n_h, p), tangent (n_h, p, p) by complex step,
-    linear-equivalent local coordinates (n_h, p) and chord rotations α (n_h,).
-    U, V (n_h, p) their coordinates and velocities; ``order2``: with the second-order terms
-    H, off. Stiffness-proportional damping as the beam kernel: β_d·K·ḋl added to the elastic
-    local forces (ḋl by a complex step along V), c_factor·β_d·K to the tangent."""
-    n_h, p = U.shape
-    h = COMPLEX_STEP
-    f = np.zeros((n_h, p))
-    Kt = np.zeros((n_h, p, p))
-    d_out = np.zeros((n_h, p))
-    alpha_out = np.zeros(n_h)
-    qc = np.zeros(p, dtype=np.complex128)
-    fc = np.zeros(p, dtype=np.complex128)
-    dc = np.zeros(p, dtype=np.complex128)
-    dl = np.zeros(p, dtype=np.complex128)
-    sv = np.zeros(p, dtype=np.complex128)
-    s0 = np.zeros(p, dtype=np.complex128)
-    kr = np.zeros(p, dtype=np.complex128)
-    hd = np.zeros((X0.shape[1], 2, p), dtype=np.complex128)
-    for e in range(n_h):
-        nq = n_q[e]
-        for j in range(p):
-            kr[j] = 0.0
-        if beta_d > 0.0:
-            vmax = 0.0
-            for j in range(nq):
-                vmax = max(vmax, abs(V[e, j]))
-            if vmax > 0.0:
-                for j in range(p):
-                    qc[j] = U[e, j] + 1j * h * V[e, j]
-                _half_force(X0[e], n_node[e], nq, qc, K[e], H[e], off[e], order2, kr, fc, dc, dl, sv, s0, hd)
-                for a in range(nq):
-                    t = 0.0
-                    for b in range(nq):
-                        t += K[e, a, b] * dl[b].imag / h
-                    kr[a] = beta_d * t
-        for k in range(nq):
-            for j in range(p):
-                qc[j] = U[e, j]
-            qc[k] += 1j * h
-            al = _half_force(X0[e], n_node[e], nq, qc, K[e], H[e], off[e], order2, kr, fc, dc, dl, sv, s0, hd)
-            for j in range(nq):
-                Kt[e, j, k] = (1.0 + c_factor * beta_d) * fc[j].imag / h
-            if k == 0:
-                for j in range(nq):
-                    f[e, j] = fc[j].real
-                    d_out[e, j] = dl[j].real
-                alpha_out[e] = al.real
-    return f, Kt, d_out, alpha_out
-
-
 # --------------------------------------------------------------------------- stress field
 @dataclass(frozen=True)
 class ModalStressField(StressField):
@@ -420,7 +265,7 @@ class ModalStressField(StressField):
 
 
 # --------------------------------------------------------------------------- the back end
-class ModalStructure:
+class ModalStructure(CompiledStructure):
     """The Craig–Bampton leaves of ``design`` as a structure back end of ``model.LeafSpring``
     (``LeafSpring(design, fidelity="modal", ...)``; the interface of ``structure.py``).
 
@@ -431,7 +276,6 @@ class ModalStructure:
     mounting: slider only."""
 
     fidelity = "modal"
-    jacobian_key_prefix = ("modal",)    # the kept Jacobian is a BandedLU (``jacobian_arrays``)
 
     def __init__(self, design, integrator, seat_x_prescribed: bool, *,
                  resolution: str = "coarse", cutoff_hz: float = DEFAULT_CUTOFF_HZ,
@@ -465,7 +309,6 @@ class ModalStructure:
         self.halves = half_bodies(self.reduced)
         self._number_dofs()
         self.asm = BandedAssembler(self.dofs)
-        self._slider_dofs = np.array([self.dofs.rear_eye])
         self._build_contacts()
         self._build_mass()
         self._build_stress()
@@ -477,20 +320,42 @@ class ModalStructure:
         self.n_contacts = len(self._c_X0)
         self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
         self.cand_lo = self.cand_hi = self.contact_elem0
+        self.has_slider = True
         d_ = self.dofs
-        self._support_index = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,
-                                        *d_.rear_eye, -1, -1], dtype=np.int64)
+        support = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,
+                            *d_.rear_eye, -1, -1], dtype=np.int64)
+        hb = self.halves
+        self._leaves = ModalLeaves(self._body_dofs, hb.X0, hb.n_node, hb.n_q, hb.K, hb.H,
+                                   hb.offset, self.second_order, self.asm.targets(self._body_dofs))
+        self._contacts = Contacts(self._c_X0, self._c_off, self._contact_dofs, self._c_arc0,
+                                  self._c_len0, self._contact_side,
+                                  self.asm.targets(self._contact_dofs))
+        slider = np.array(self.dofs.rear_eye, dtype=np.int64)
+        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)))
+        self._output_spec = ModalOutputs(support, self._seat_point0, hb.X0[:, 0, :].copy(),
+                                         self._S, self._node_valid, self._node_x0,
+                                         hb.leaf.astype(np.int64), self._g_half.astype(np.int64),
+                                         self._g_vec)
+        n_u = self.dofs.n_unknown
+        self._control = controls(self._mass_rows, integrator)
+        self._no_factors = (np.zeros((n_u, self.asm.ldab)), np.zeros(n_u, dtype=np.int32))
+        self._layout = CarriedLayout(self.dofs.n_all, n_u, self.n_contacts, self.output_layout.size,
+                                     (len(hb.leaf), hb.K.shape[1]))
         self.set_laws(d)
 
     def set_laws(self, design) -> None:
         """The contact and friction laws of ``design`` (its other fields as built)."""
-        self.design = d = design
-        c, fr = d.contact, d.friction
-        self._law = NormalLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp)
-        self._mu_s = np.full(self.n_contacts, fr.interleaf_static)
-        self._mu_d = np.full(self.n_contacts, fr.interleaf_dynamic)
-        self.friction_code = MODEL_CODES[fr.model]
-        self._beta_d = d.material.stiffness_damping
+        self.design = design
+        self.friction_code = MODEL_CODES[design.friction.model]
+        self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider)
+        self._constants_ = step_constants(self._system_, self._output_spec)
+
+    def _system(self, state):
+        """The ``records.System`` (the same for every state: each contact keeps its patch)."""
+        return self._system_
+
+    def _constants(self, state):
+        return self._constants_
 
     # ------------------------------------------------------------------ DOFs
     def _number_dofs(self):
@@ -565,15 +430,10 @@ class ModalStructure:
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
             cont.append(np.concatenate([s, m, m]))
         self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 9)
-        kl = 1
-        for b in (body_dofs, self._contact_dofs):
-            for row in b:
-                row = row[row < n_unknown]
-                if len(row):
-                    kl = max(kl, int(row.max() - row.min()))
+        kl, reach = envelope([body_dofs, self._contact_dofs], n_unknown)
         self.dofs = DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                            seat_z=seat_z, front_eye=tuple(node_dofs[fe, :2]),
-                           rear_eye=tuple(node_dofs[re, :2]), kl=kl)
+                           rear_eye=tuple(node_dofs[re, :2]), kl=kl, reach=reach)
 
     def _build_contacts(self):
         """Pad node (slave) against the rigid flat patch of the contact dummy part above."""
@@ -592,8 +452,8 @@ class ModalStructure:
         self._c_len0 = np.full(n_c, 2 * PATCH_HALF_LENGTH)
 
     def _build_mass(self):
-        """Constant Craig–Bampton mass of the unknowns: dense (small), band, and lumped
-        diagonal (``_mass``, what the base class reads)."""
+        """Constant Craig–Bampton mass of the unknowns: dense (small, for ``modes``) and
+        as the mass rows of ``records.Control`` (within the band)."""
         n = self.dofs.n_unknown
         Mfull = np.zeros((self.dofs.n_all, self.dofs.n_all))
         for h in range(len(self.halves.leaf)):
@@ -601,13 +461,13 @@ class ModalStructure:
             idx = self._body_dofs[h, :q]
             Mfull[np.ix_(idx, idx)] += self.halves.M[h, :q, :q]
         self._M = M = Mfull[:n, :n].copy()
-        self._mass = np.diag(M).copy()
-        kl = ku = self.asm.kl
-        self._M_band = np.zeros((self.asm.ldab, n))
+        kl = self.asm.kl
         i, j = np.nonzero(M)
         if len(i) and np.max(np.abs(i - j)) > kl:
             raise RuntimeError("modal fidelity: mass coupling outside the band")
-        self._M_band[ku + i - j, j] = M[i, j]
+        rows = np.zeros((n, 2 * kl + 1))               # M[i, i + j - kl] at [i, j]
+        rows[i, kl + j - i] = M[i, j]
+        self._mass_rows = rows
 
     def _build_stress(self):
         """Stacked stress shapes of the half-bodies for the outputs, gauges and sections."""
@@ -678,60 +538,10 @@ class ModalStructure:
         """(n_interface_node, 3) (ux, uz, θ) of the dummy-part nodes."""
         return u[self.dofs.node_dofs]
 
-    def evaluate(self, u, v, state, dt, damping_factor=0.0) -> dict:
-        """Internal forces and tangents at u, v with the friction history of ``state``
-        (the dict of ``structure.py``)."""
-        d = self.design
-        U = u[self._body_dofs]
-        hb = self.halves
-        f_b, K_b, local, alpha = corotated_halves(hb.X0, hb.n_node, hb.n_q, U, hb.K, hb.H,
-                                                  hb.offset, self.second_order,
-                                                  v[self._body_dofs], self._beta_d, damping_factor)
-        blocks = [(self._body_dofs, f_b, K_b)]
-        dofs_c = self._contact_dofs
-        cres = node_to_segment(self._c_X0, u[dofs_c], v[dofs_c], self._c_off, self._contact_side,
-                               self._c_arc0, self._c_len0, self._law, state.contact_f,
-                               state.contact_S, state.contact_stick, self._mu_s, self._mu_d,
-                               d.friction, dt)
-        blocks.append((dofs_c, cres.f, cres.K + damping_factor * cres.C))
-        rx, rz = self.dofs.rear_eye
-        fr = d.friction
-        f_s, K_s, *slider = joints.slider(u[rx], u[rz], state.slider_f, state.slider_S,
-                                          state.slider_stick, fr.shackle_static, fr.shackle_dynamic,
-                                          self.friction_code, fr.stick_stiffness, dt,
-                                          fr.stiction_velocity, fr.transition_velocity,
-                                          v[rz], self._beta_d, damping_factor)
-        blocks.append((self._slider_dofs, f_s[None], K_s[None]))
-        R, band, K_uk, K_ku, K_kk = self.asm.assemble(blocks)
-        return dict(R=R, band=band, K_uk=K_uk, K_ku=K_ku, K_kk=K_kk, local=local, length=alpha,
-                    contact=cres, slider=slider, f_e=f_b)
-
     def _stress_nodal(self, local):
         """(n_h, n_max, 6) nodal stress of every half from its local coordinates."""
         s = np.einsum("hp,hpn->hn", local, self._S2)
         return s.reshape(self._S.shape[0], -1, 6)
-
-    def outputs(self, state, ev) -> np.ndarray:
-        """The outputs vector of the evaluation ``ev`` at ``state``."""
-        # wind-up moment about the seat point: the half-bodies' forces at their clamp nodes
-        fc = ev["f_e"][:, :3]                                             # (n_h, 3)
-        r = self.halves.X0[:, 0, :] - self._seat_point0                  # clamp node − seat
-        My = float(np.sum(fc[:, 2] + r[:, 0] * fc[:, 1] - r[:, 1] * fc[:, 0]))
-        vm = von_mises(self._stress_nodal(ev["local"]))                   # (n_h, n_max)
-        vm = np.where(self._node_valid, vm, 0.0)
-        i = int(np.argmax(vm))
-        h, j = np.unravel_index(i, vm.shape)
-        per_half = vm.max(axis=1)
-        per_leaf = np.zeros(self.n_leaves)
-        np.maximum.at(per_leaf, self.halves.leaf, per_half)
-        out = np.zeros(self.output_layout.size)
-        s_ft, _, _, s_N = ev["slider"]
-        support_outputs(ev["R"], state.u, self._support_index, s_ft, s_N, state.energy, out)
-        out[MY] = My
-        out[STRESS:STRESS + 3] = vm[h, j], self.halves.leaf[h] + 1, self._node_x0[h, j]
-        out[N_SCALAR:N_SCALAR + self.n_leaves] = per_leaf
-        out[N_SCALAR + self.n_leaves:] = np.einsum("gp,gp->g", ev["local"][self._g_half], self._g_vec)
-        return out
 
     def stress_field(self, state) -> ModalStressField:
         """The 3D von Mises field of the current state (modal stress recovery) with the
@@ -780,156 +590,6 @@ class ModalStructure:
             leaf=cat(L), x0=cat(X0s), x=cat(Xs), z=cat(Zs), thickness=np.abs(cat(T)),
             sigma_top=cat(top), sigma_bottom=cat(bot), von_mises=cat(vms), leaf_nodal=leaf,
             coordinates0=rs.coordinates.copy(), coordinates=pos, stress=stress, von_mises_nodal=vm)
-
-    def static_stiffness(self, u, before, h) -> float:
-        """dFz/dz at u after a step of size h from the friction history ``before``."""
-        ev = self.evaluate(u, np.zeros_like(u), before, h, 0.0)
-        iz = self.dofs.seat_z - self.dofs.n_unknown
-        lu = BandedLU(ev["band"].copy(), self.asm.kl, self.asm.ku)
-        return (float(ev["K_kk"][iz, iz] - ev["K_ku"][iz] @ lu.solve(ev["K_uk"][:, iz]))
-                if lu.ok else float("nan"))
-
-    # ------------------------------------------------------------------ stepping
-    def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
-        """Step k of a path (one per call; in Python), recorded: (k + 1, False, the new
-        State), or (k, True, ``state``) if it did not converge (the driver cuts it)."""
-        try:
-            new = self.step(state, h[k], z[k], x[k], quasi_static)
-        except (NotConverged, ZeroDivisionError, FloatingPointError):
-            return k, True, state
-        record.sample(k, new)
-        return k + 1, False, new
-
-    # ---- the kept Jacobian (a BandedLU, key ("modal", quasi_static, h)) in state_arrays ----
-
-    def jacobian_arrays(self, jacobian) -> tuple:
-        """The kept BandedLU (None: zeros) as (lu (n, 2kl+ku+1): its LAPACK band,
-        transposed, piv (n,) int32: its 0-based pivots)."""
-        n, kl, ku = self.dofs.n_unknown, self.asm.kl, self.asm.ku
-        if jacobian is None:
-            return np.zeros((n, 2 * kl + ku + 1)), np.zeros(n, dtype=np.int32)
-        return jacobian.lu.T, jacobian.piv.astype(np.int32)
-
-    def jacobian_of(self, lu, piv):
-        return BandedLU.of_factors(lu.T, piv, self.asm.kl, self.asm.ku)
-
-    def pivot_problems(self, piv) -> list:
-        """Problems of the 0-based pivots (n,) of a BandedLU: row j swapped with row
-        piv[j] in [j, min(n - 1, j + kl)]."""
-        first = np.arange(len(piv))
-        return range_problems("jacobian.piv", piv, first, np.minimum(len(piv) - 1, first + self.asm.kl),
-                               "scipy's 0-based band pivots")
-
-    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
-        """One step in Python on this structure's Newton; the new State (its stiffness
-        computed when first read). Raises NotConverged."""
-        u, v, a, ev, lu, key = self._newton(state, h, z_end, x_end, quasi_static)
-        new = copy.copy(state)
-        n = self.dofs.n_unknown
-        dz = z_end - float(state.u[self.dofs.seat_z])
-        if abs(dz) > (SECANT_MIN_DZ if quasi_static else SECANT_MIN_DZ_DYNAMIC):
-            new.dudz = (u[:n] - state.u[:n]) / dz        # secant predictor for the next step
-        new.u, new.t = u, state.t + h
-        if quasi_static:
-            new.v = np.zeros_like(u)
-            new.a = np.zeros_like(u)
-        else:
-            new.v, new.a = v, a
-        new.f0 = ev["R"]
-        new.jacobian, new.jacobian_key = lu, key
-        commit(self, new, ev)
-        keep_tangent(new, state, h)
-        new.outputs = self.outputs(new, ev)
-        new.field_forces = (ev["local"], ev["length"])
-        return new
-
-    def _predict(self, state, h, z_end, x_end, quasi_static):
-        """Predictor of a step: u, v, a (n_all,) with the known DOFs at the step's end
-        (as ``step_kernel.advance``: the secant du/dz quasi-statically, in dynamics
-        constant velocity plus the static following of how far the seat leads it)."""
-        n, d = self.dofs.n_unknown, self.dofs
-        ga = self.integrator
-        u0, v0, a0 = state.u, state.v, state.a
-        u = u0.copy()
-        u[n:] = 0.0
-        u[d.seat_z] = z_end
-        if self.seat_x_prescribed:
-            u[d.seat_x] = x_end
-        v = np.zeros_like(u0)
-        a = np.zeros_like(u0)
-        dz = z_end - u0[d.seat_z]
-        if quasi_static:
-            u[:n] = u0[:n] + state.dudz * dz
-        else:
-            v[n:] = (u[n:] - u0[n:]) / h
-            newmark_predict(u, v, a, u0, v0, a0, state.dudz, dz - h * v0[d.seat_z], h, ga.beta,
-                            ga.gamma, n)
-        return u, v, a
-
-    # ------------------------------------------------------------------ Newton
-    def _newton(self, state, h, z_end, x_end, quasi_static):
-        """One step from ``state`` (as the base class's: modified Newton keeping the
-        factorised Jacobian while the residual contracts fast), on this structure's
-        ``_evaluate`` and with the consistent (full) Craig–Bampton mass in dynamics.
-        Returns u, v, a, the evaluation, the factorised Jacobian and its key."""
-        n = self.dofs.n_unknown
-        ga = self.integrator
-        u0, v0, a0 = state.u, state.v, state.a
-        u, v, a = self._predict(state, h, z_end, x_end, quasi_static)
-        if quasi_static:
-            damping = mass_coef = 0.0
-        else:
-            damping = ga.gamma / (ga.beta * h)
-            mass_coef = (1 - ga.alpha_m) / (ga.beta * h * h)
-        am, af = ga.alpha_m, ga.alpha_f
-        rtol = RTOL_STATIC if quasi_static else RTOL_DYNAMIC
-        key = ("modal", True, 0.0) if quasi_static else ("modal", False, h)
-        lu = state.jacobian if state.jacobian_key == key else None
-        fresh, norm_prev, mask_prev, last = False, np.inf, None, None
-        norm = np.inf
-        for it in range(MAX_NEWTON):
-            ev = self.evaluate(u, v, state, h, damping)
-            R = ev["R"]
-            if quasi_static:
-                res = R[:n].copy()
-            else:
-                res = (self._M @ ((1 - am) * a[:n] + am * a0[:n]) + (1 - af) * R[:n]
-                       + af * state.f0[:n])
-            norm = float(np.max(np.abs(res)))
-            if not np.isfinite(norm):
-                norm = np.inf
-            scale = max(FORCE_FLOOR, float(np.max(np.abs(R[n:])))) if np.isfinite(norm) else 0.0
-            c = ev["contact"]
-            mask = np.concatenate([c.stick, c.F_n > 0, [ev["slider"][2]]])
-            settled = mask_prev is None or np.array_equal(mask, mask_prev) or it >= MAX_NEWTON // 2
-            if norm <= rtol * scale and settled:
-                return u, v, a, ev, lu, key
-            if lu is not None and not fresh and norm > CONTRACTION * norm_prev and last is not None:
-                u, v, a, ev, res, norm, mask = last      # the kept Jacobian did not contract
-                lu = None
-            mask_prev = mask
-            if lu is None:
-                if not np.isfinite(norm):
-                    raise NotConverged("non-finite residual")
-                if quasi_static:
-                    jac = ev["band"].copy()
-                else:
-                    jac = (1 - af) * ev["band"] + mass_coef * self._M_band
-                lu = BandedLU(jac, self.asm.kl, self.asm.ku)
-                if not lu.ok:
-                    raise NotConverged("singular Jacobian")
-                fresh = True
-            else:
-                fresh = False
-            norm_prev = norm
-            last = (u.copy(), v.copy(), a.copy(), ev, res, norm, mask)
-            du = lu.solve(-res)
-            u[:n] += du
-            if not quasi_static:
-                a[:n] = (u[:n] - u0[:n] - h * v0[:n] - h * h * (0.5 - ga.beta) * a0[:n]) / (ga.beta * h * h)
-                v[:n] = v0[:n] + h * ((1 - ga.gamma) * a0[:n] + ga.gamma * a[:n])
-        raise NotConverged(f"no convergence in {MAX_NEWTON} iterations (residual {norm:.3g} N, "
-                            f"tolerance {rtol * scale:.3g} N)")
 
     def mass_matrix(self, keep):
         """The consistent Craig–Bampton mass of the kept unknowns (for ``modes``)."""

@@ -1,0 +1,182 @@
+"""The records that cross the compiled boundary, each field named once.
+
+Named tuples: numba compiles an attribute read of one (``ev.F_n``) to the same field
+access as an index, so the kernels read every field by its name and no caller counts
+positions. The arrays' shapes are stated per field; n = unknowns, n_all = all DOFs,
+n_c = contacts, nk = known DOFs, ldab = kl + ku + 1.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Control(NamedTuple):
+    """Integrator and Newton settings of a step."""
+    mass: np.ndarray          # (n, 2km + 1) mass rows: M[i, i + j − km] at [i, j] (lumped: km = 0)
+    alpha_m: float
+    alpha_f: float
+    beta: float
+    gamma: float
+    rtol: float               # residual tolerance relative to the reaction force scale
+    force_floor: float        # N: smallest force scale
+    max_iter: int
+    contraction: float        # renew the Jacobian when the residual falls slower than this
+    min_step: float           # shortest backtracked Newton step
+    secant_min_dz: float      # m: smallest seat increment that updates the secant du/dz
+
+
+class BeamLeaves(NamedTuple):
+    """Co-rotational beam elements (the leaves of the beam fidelity, the shackle link)."""
+    dofs: np.ndarray          # (m, 6) int
+    X0a: np.ndarray           # (m, 2) free positions of the first and second nodes
+    X0b: np.ndarray
+    EA: np.ndarray            # (m,)
+    kb: np.ndarray            # (m, 2, 2) bending stiffness
+    targets: np.ndarray       # (m, 6, 6) ``assembly.scatter_targets``
+
+
+class ModalLeaves(NamedTuple):
+    """Co-rotated Craig–Bampton half-leaf bodies (the modal fidelity, ``solid/corotated.py``)."""
+    dofs: np.ndarray          # (n_h, p) int (padding repeats the first DOF)
+    X0: np.ndarray            # (n_h, n_node_max, 2) interface nodes, clamp and chord tip first
+    n_node: np.ndarray        # (n_h,)
+    n_q: np.ndarray           # (n_h,)
+    K: np.ndarray             # (n_h, p, p)
+    H: np.ndarray             # (n_h, n_node_max, 2, p, p) second-order path terms
+    offset: np.ndarray        # (n_h, n_node_max, 2)
+    second_order: bool
+    targets: np.ndarray       # (n_h, p, p)
+
+
+class Contacts(NamedTuple):
+    """Node-to-segment contacts (``contact._contact_kernel``)."""
+    X0: np.ndarray            # (n_c, 3, 2) slave, master a, master b
+    offset: np.ndarray        # (n_c, 3, 2)
+    dofs: np.ndarray          # (n_c, 9)
+    arc0: np.ndarray          # (n_c,)
+    len0: np.ndarray          # (n_c,)
+    side: np.ndarray          # (n_c,) ±1.0
+    targets: np.ndarray       # (n_c, 9, 9)
+
+
+class ContactLaw(NamedTuple):
+    """Normal contact law and friction law parameters (SI)."""
+    stiffness: float          # k of F = k·g^e
+    exponent: float
+    linear_stiffness: float
+    damping: float
+    damping_ramp: float
+    stick_stiffness: float    # k_t of the elastic-slip law
+    stiction_velocity: float
+    transition_velocity: float
+
+
+class Slider(NamedTuple):
+    """The rear-eye slider: its (x, z) DOFs, or none (shackle)."""
+    dofs: np.ndarray          # (2,) or (0,) int
+    targets: np.ndarray       # (1, 2, 2) or (0, 2, 2)
+
+
+class System(NamedTuple):
+    """What an evaluation of the structure takes besides (u, v): ``assembly.assemble_system``."""
+    beta_d: float             # stiffness-proportional damping
+    leaves: tuple             # BeamLeaves or ModalLeaves
+    link: BeamLeaves          # the shackle link (no elements with a slider)
+    contact: Contacts
+    law: ContactLaw
+    mu_s: np.ndarray          # (n_c,) interleaf friction coefficients
+    mu_d: np.ndarray
+    friction_code: int        # ``friction.MODEL_CODES``
+    slider: Slider
+    slider_mu_s: float
+    slider_mu_d: float
+    n: int                    # unknowns
+    kl: int
+    ku: int
+    n_known: int
+    cand_lo: np.ndarray       # (n_c,) master elements a contact may move within
+    cand_hi: np.ndarray
+    reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
+
+
+class History(NamedTuple):
+    """The committed friction history a step starts from."""
+    f: np.ndarray             # (n_c,) contact friction force
+    S: np.ndarray             # (n_c,) slip coordinate
+    stick: np.ndarray         # (n_c,) bool
+    elem: np.ndarray          # (n_c,) int master element
+    slider: np.ndarray        # (3,) the slider's [f, S, stick]
+
+
+class Evaluation(NamedTuple):
+    """The structure at (u, v): forces, tangents and what the outputs are recovered from."""
+    R: np.ndarray             # (n_all,) internal force
+    band: np.ndarray          # (n, ldab) tangent of the unknowns (empty without tangent)
+    K_uk: np.ndarray          # (n, nk)
+    K_ku: np.ndarray          # (nk, n)
+    K_kk: np.ndarray          # (nk, nk)
+    local: np.ndarray         # beam: (n_e, 3) elastic local forces; modal: (n_h, p) local coordinates
+    length: np.ndarray        # beam: (n_e,) element lengths; modal: (n_h,) chord rotations
+    f_e: np.ndarray           # the leaves' element forces (beam (n_e, 6), modal (n_h, p))
+    gap: np.ndarray           # (n_c,)
+    F_n: np.ndarray           # (n_c,) contact normal force
+    S: np.ndarray             # (n_c,) slip coordinate
+    f_t: np.ndarray           # (n_c,) friction force
+    stick: np.ndarray         # (n_c,) bool
+    xi: np.ndarray            # (n_c,) segment coordinate
+    slider_f_t: float
+    slider_S: float
+    slider_stick: bool
+    slider_N: float
+
+
+class Motion(NamedTuple):
+    """Displacements, velocities and accelerations of all DOFs, (n_all,) each."""
+    u: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+class Jacobian(NamedTuple):
+    """A factorised Jacobian (``solver.factor``): factors, pivots, whether it is valid."""
+    lu: np.ndarray
+    piv: np.ndarray
+    have: bool
+
+
+class StepResult(NamedTuple):
+    """What ``step_kernel.advance`` returns (the carried vector only if it converged)."""
+    status: int               # ``solver.CONVERGED`` …
+    iterations: int
+    norm: float               # residual norm (N)
+    scale: float              # force scale of the tolerance (N)
+    carried: np.ndarray       # ``step_kernel.CarriedLayout``
+    jacobian: Jacobian        # the factors kept for the next step
+    history: History          # the new friction history (the old one's arrays where unchanged)
+    stiffness: float          # static dFz/dz (N/m), NaN unless asked for
+
+
+class BeamOutputs(NamedTuple):
+    """How the beam fidelity's outputs are recovered (``step_kernel.leaf_outputs``)."""
+    support: np.ndarray       # (9,) int: ``step_kernel.support_outputs``' DOFs
+    clamp_elems: np.ndarray   # (n_half,) the clamp-edge element of each half-leaf
+    clamp_X0: np.ndarray      # (n_half, 2) their clamp nodes' free positions
+    clamp_dofs: np.ndarray    # (n_half, 3)
+    seat_point0: np.ndarray   # (2,) the seat point of the wind-up moment My
+    stations: tuple           # ``stress.StressRecovery.stations``
+    gauges: tuple             # ``stress.StressRecovery.gauge_data``
+
+
+class ModalOutputs(NamedTuple):
+    """How the modal fidelity's outputs are recovered (``step_kernel.leaf_outputs``)."""
+    support: np.ndarray       # (9,) int
+    seat_point0: np.ndarray   # (2,)
+    clamp_X0: np.ndarray      # (n_h, 2) the clamp node of each half-body
+    stress_shapes: np.ndarray  # (n_h, p, n_max, 6) Pa per unit local coordinate
+    node_valid: np.ndarray    # (n_h, n_max) bool: a node of the half (not padding)
+    node_x0: np.ndarray       # (n_h, n_max) free x of each node
+    half_leaf: np.ndarray     # (n_h,) int the leaf of each half-body
+    gauge_half: np.ndarray    # (n_g,) int the half-body of each gauge
+    gauge_vectors: np.ndarray  # (n_g, p) gauge stress per unit local coordinate

@@ -63,31 +63,12 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
         pass    # rear z is held by a penalty spring (it stays an unknown)
     X_all = np.vstack([mesh.X0, extra_nodes_X0]) if len(extra_nodes_X0) else mesh.X0
     # unknowns sorted along x; the seat x DOF sits at x = 0
-    items = [(X_all[i, 0], i, j) for i in range(n_node) for j in range(3) if status[i, j] == 0]
+    items = [((X_all[i, 0], i, j), (NODE, i, j)) for i in range(n_node) for j in range(3)
+             if status[i, j] == 0]
     if not seat_x_prescribed:
-        items.append((0.0, -1, 0))
-    items.sort(key=lambda it: (it[0], it[1], it[2]))
-    node_dofs = np.full((n_node, 3), -1, dtype=int)
-    seat_x = -1
-    for k, (_, i, j) in enumerate(items):
-        if i < 0:
-            seat_x = k
-        else:
-            node_dofs[i, j] = k
-    n_unknown = len(items)
-    nxt = n_unknown
-    seat_z = nxt
-    nxt += 1
-    if seat_x_prescribed:
-        seat_x = nxt
-        nxt += 1
-    for i in range(n_node):
-        for j in range(3):
-            if node_dofs[i, j] < 0 and not (i in clamp and j < 2):
-                node_dofs[i, j] = nxt
-                nxt += 1
-    node_dofs[clamp, 0] = seat_x
-    node_dofs[clamp, 1] = seat_z
+        items.append(((0.0, -1, 0), (SEAT_X,)))
+    node_dofs, _, n_unknown, nxt, seat_x, seat_z = number_dofs(n_node, items, clamp,
+                                                               seat_x_prescribed)
     # bandwidth over elements and all candidate contact element sets
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6)]
     for c in range(len(mesh.contact_slave)):
@@ -97,6 +78,46 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
                   rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach)
+
+
+NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``number_dofs`` is
+
+
+def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
+    """Number the DOFs of a structure (both fidelities): the unknowns first, in the order
+    of their sort keys (along x, so that the Jacobian is banded), then the seat's z (and
+    x if prescribed), then one known slot for every other nodal DOF; the clamp nodes'
+    x and z are the seat's (the U-bolt clamp is rigid and the seat does not rotate).
+
+    unknowns: (sort key, what) with what = (NODE, node, dof) | (EXTRA, *key) for a DOF
+    that is not a node's (a modal amplitude) | (SEAT_X,) (free fore-aft seat).
+    Returns (node_dofs (n_node, 3), {key: index} of the EXTRA unknowns, n_unknown, n_all,
+    seat_x, seat_z)."""
+    node_dofs = np.full((n_node, 3), -1, dtype=int)
+    extra, seat_x = {}, -1
+    ordered = sorted(unknowns, key=lambda item: item[0])
+    for k, (_, what) in enumerate(ordered):
+        if what[0] == NODE:
+            node_dofs[what[1], what[2]] = k
+        elif what[0] == EXTRA:
+            extra[what[1:]] = k
+        else:
+            seat_x = k
+    n_unknown = len(ordered)
+    nxt = n_unknown
+    seat_z = nxt
+    nxt += 1
+    if seat_x_prescribed:
+        seat_x = nxt
+        nxt += 1
+    node_dofs[clamp, 0] = seat_x
+    node_dofs[clamp, 1] = seat_z
+    for i in range(n_node):
+        for j in range(3):
+            if node_dofs[i, j] < 0:
+                node_dofs[i, j] = nxt
+                nxt += 1
+    return node_dofs, extra, n_unknown, nxt, seat_x, seat_z
 
 
 def envelope(blocks, n_unknown: int) -> tuple:

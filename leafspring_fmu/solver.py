@@ -14,7 +14,6 @@ import llvmlite.binding as llvm
 import numpy as np
 from numba import types, uint64
 from numba.extending import get_cython_function_address
-from scipy.linalg import lapack
 
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 from .jit import callee, inlined, kernel
@@ -40,31 +39,6 @@ class GeneralizedAlpha:
     @property
     def beta(self) -> float:
         return 0.25 * (1 - self.alpha_m + self.alpha_f) ** 2
-
-
-class BandedLU:
-    """LU factorisation of a banded matrix (LAPACK gbtrf), reusable for several solves;
-    ``band`` (kl + ku + 1, n) in the storage of ``assembly.BandedAssembler``."""
-
-    def __init__(self, band: np.ndarray, kl: int, ku: int):
-        self.kl, self.ku = kl, ku
-        ab = np.zeros((2 * kl + ku + 1, band.shape[1]))
-        ab[kl:] = band
-        self.lu, self.piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-        self.ok = info == 0
-
-    @classmethod
-    def of_factors(cls, lu: np.ndarray, piv: np.ndarray, kl: int, ku: int) -> "BandedLU":
-        """The factorisation of earlier factors: ``lu`` (2kl+ku+1, n) and ``piv`` (n,) as
-        ``lu``/``piv`` of one made by ``BandedLU(band, kl, ku)`` (a restored state)."""
-        factorisation = cls.__new__(cls)
-        factorisation.kl, factorisation.ku, factorisation.lu, factorisation.piv = kl, ku, lu, piv
-        factorisation.ok = True
-        return factorisation
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        x, info = lapack.dgbtrs(self.lu, self.kl, self.ku, rhs, self.piv)
-        return x
 
 
 @inlined
@@ -127,7 +101,7 @@ def add_mass(band, mass, coef, weight, ku):
     return diag
 
 
-@kernel
+@callee
 def newmark_predict(u, v, a, u0, v0, a0, dudz, seat_lead, h, beta, gamma, n):
     """Predictor of the unknowns (in place): constant-velocity extrapolation plus the
     static following ``dudz`` of how far the seat leads its own extrapolation

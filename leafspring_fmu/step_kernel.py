@@ -111,7 +111,7 @@ def unchanged_or(old, new):
     return old if same_values(old, new) else new
 
 
-@kernel
+@callee
 def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
     """Seat force, frame loads at the eyes, shackle travel and friction work into ``out``
     (the outputs that do not depend on how the leaves are modelled). R, u: (n_all,)."""

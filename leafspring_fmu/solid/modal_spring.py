@@ -49,7 +49,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..assembly import BandedAssembler, DofMap, envelope
+from ..assembly import EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, envelope, number_dofs
 from ..errors import DesignError
 from ..friction import MODEL_CODES
 from ..outputs import OutputLayout
@@ -381,38 +381,17 @@ class ModalStructure(CompiledStructure):
             for j in range(3):
                 if i == fe and j < 2:
                     continue
-                items.append((X[i, 0], 0, i, j))
+                items.append(((X[i, 0], 0, i, j), (NODE, i, j)))
         n_modes = hb.n_q - 3 * hb.n_node
         for h in range(len(hb.leaf)):
             xm = 0.5 * (hb.X0[h, 0, 0] + hb.X0[h, 1, 0])
-            items += [(xm, 1, h, m) for m in range(n_modes[h])]
+            items += [((xm, 1, h, m), (EXTRA, h, m)) for m in range(n_modes[h])]
         if not self.seat_x_prescribed:
-            items.append((0.0, 2, -1, 0))
-        items.sort(key=lambda it: (it[0], it[1], it[2], it[3]))
-        node_dofs = np.full((n_node, 3), -1, dtype=int)
-        mode_dofs = [np.zeros(n, dtype=int) for n in n_modes]
-        seat_x = -1
-        for k, (_, kind, i, j) in enumerate(items):
-            if kind == 0:
-                node_dofs[i, j] = k
-            elif kind == 1:
-                mode_dofs[i][j] = k
-            else:
-                seat_x = k
-        n_unknown = len(items)
-        nxt = n_unknown
-        seat_z = nxt
-        nxt += 1
-        if self.seat_x_prescribed:
-            seat_x = nxt
-            nxt += 1
-        node_dofs[clamp, 0] = seat_x
-        node_dofs[clamp, 1] = seat_z
-        for i in range(n_node):
-            for j in range(3):
-                if node_dofs[i, j] < 0:
-                    node_dofs[i, j] = nxt
-                    nxt += 1
+            items.append(((0.0, 2, -1, 0), (SEAT_X,)))
+        node_dofs, modes, n_unknown, nxt, seat_x, seat_z = number_dofs(
+            n_node, items, clamp, self.seat_x_prescribed)
+        mode_dofs = [np.array([modes[(h, m)] for m in range(n_modes[h])], dtype=int)
+                     for h in range(len(hb.leaf))]
         p = hb.K.shape[1]
         body_dofs = np.zeros((len(hb.leaf), p), dtype=int)
         for h in range(len(hb.leaf)):

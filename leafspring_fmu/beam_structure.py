@@ -131,8 +131,8 @@ class BeamStructure(CompiledStructure):
         key = state.contact_elem.tobytes()
         constants = self._step_constants.get(key)
         if constants is None:
-            constants = self._step_constants[key] = step_constants(self._system(state),
-                                                                   self._output_spec)
+            constants = self._step_constants[key] = step_constants(
+                self._system(state), self._output_spec, self._control)
         return constants
 
     def _contact_arrays(self, elem):

@@ -175,6 +175,7 @@ class LeafSpring:
         self.rig_rate = rig_rate
         self.structure = make_structure(fidelity, design, self.integrator, self.seat_x_prescribed,
                                         **options)
+        self._travel = seat_travel(design)      # the seat deflections it accepts (limits.py)
         self.reset()
 
     # ------------------------------------------------------------------ the back end
@@ -414,9 +415,9 @@ class LeafSpring:
         ``state.outputs``, laid out by ``output_layout``, saves its cost)."""
         if not (math.isfinite(h) and h > 0.0):
             raise ValueError(f"step size h = {h!r} s: must be finite and > 0")
-        problems = seat_problems(self.design, z_end)
-        if problems:
-            raise ValueError(problems[0])
+        lo, hi = self._travel
+        if not lo <= z_end <= hi:                # also NaN: the problem as limits states it
+            raise ValueError(seat_problems(self.design, z_end)[0])
         if x_end is None:
             x_end = float(self.state.u[self.dofs.seat_x]) if self.seat_x_prescribed else 0.0
         elif not math.isfinite(x_end):

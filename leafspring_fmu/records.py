@@ -153,8 +153,12 @@ class StepResult(NamedTuple):
     norm: float               # residual norm (N)
     scale: float              # force scale of the tolerance (N)
     carried: np.ndarray       # ``step_kernel.CarriedLayout``
-    jacobian: Jacobian        # the factors kept for the next step
-    history: History          # the new friction history (the old one's arrays where unchanged)
+    lu: np.ndarray            # the factorised Jacobian kept for the next step
+    piv: np.ndarray
+    have_lu: bool
+    stick: np.ndarray         # the new friction history besides the carried f and S (the
+    elem: np.ndarray          # old one's arrays where they did not change)
+    slider: np.ndarray
     stiffness: float          # static dFz/dz (N/m), NaN unless asked for
 
 

@@ -76,25 +76,27 @@ class _StepConstantsType(types.StructRef):
 
 
 class StepConstants(structref.StructRefProxy):
-    """What stays the same from step to step (the system and the output spec of
-    ``advance``) as one compiled object: handing it to a kernel unboxes one argument, not
+    """What stays the same from step to step (the ``records.System``, the output spec and
+    the ``records.Control`` of quasi-static and dynamic steps) as one compiled object: handing it to a kernel unboxes one argument, not
     the ~55 arrays of the tuples (6 µs per call). Made by ``step_constants``."""
 
 
-structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec"])
+structref.define_proxy(StepConstants, _StepConstantsType, ["system", "spec", "static", "dynamic"])
 
 
 @kernel
-def _compiled_step_constants(system, spec):
-    return StepConstants(system, spec)
+def _compiled_step_constants(system, spec, static, dynamic):
+    return StepConstants(system, spec, static, dynamic)
 
 
-def step_constants(system, spec):
-    """The StepConstants of ``system`` and ``spec`` (as ``advance``); with numba's JIT
-    disabled (NUMBA_DISABLE_JIT=1, for debugging) a plain namespace of the two."""
+def step_constants(system, spec, controls):
+    """The StepConstants of ``system``, the output spec ``spec`` and the ``records.Control``
+    of quasi-static (``controls[True]``) and dynamic steps (as ``advance``); with numba's
+    JIT disabled (NUMBA_DISABLE_JIT=1, for debugging) a plain namespace of them."""
     if numba_config.DISABLE_JIT:
-        return SimpleNamespace(system=system, spec=spec)
-    return _compiled_step_constants(system, spec)
+        return SimpleNamespace(system=system, spec=spec, static=controls[True],
+                               dynamic=controls[False])
+    return _compiled_step_constants(system, spec, controls[True], controls[False])
 
 
 @inlined
@@ -250,22 +252,28 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
 
 
 @kernel
-def advance(start, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, jacobian,
-            constants, history, layout, with_stiffness):
-    """One step of size h (s) from ``start`` (``records.Motion`` of all DOFs) with internal
-    force f0 while the seat ramps to z_end (and x_end if prescribed): predictor, modified
-    Newton (``solver.newton_solve``, with the kept ``jacobian`` (``records.Jacobian``) if
-    it is valid), friction commit, outputs.
+def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, piv, have_lu,
+            constants, f, S, stick, elem, slider, layout, with_stiffness):
+    """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
+    seat ramps to z_end (and x_end if prescribed): predictor, modified Newton
+    (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
+    commit, outputs.
 
-    control: ``records.Control``; constants (``StepConstants``): the ``records.System``
-    and the output spec (``records.BeamOutputs`` or ``ModalOutputs``); history: the
-    committed ``records.History``; layout: the ``CarriedLayout.offsets``. Returns a
-    ``records.StepResult``: the carried vector (u, v, a, the new f0, du/dz, contact f and
-    S, outputs, local results, energy) is only meaningful if the step converged; the new
-    history holds the old one's arrays where they did not change; the static stiffness
-    (``static_stiffness``) is NaN unless ``with_stiffness``."""
+    constants (``StepConstants``): the ``records.System``, the output spec
+    (``records.BeamOutputs`` or ``ModalOutputs``) and the ``records.Control``; the
+    committed friction history f, S, stick, elem (n_c,), slider [f, S, stick]; layout:
+    the ``CarriedLayout.offsets``. Plain arrays, not records, come in from Python: numba
+    types a named tuple from Python field by field (tens of µs per step), an array in
+    its fast path; inside, everything is a record. Returns a ``records.StepResult``: the
+    carried vector (u, v, a, the new f0, du/dz, contact f and S, outputs, local results,
+    energy) is only meaningful if the step converged; the new history holds the old
+    one's arrays where they did not change; the static stiffness (``static_stiffness``)
+    is NaN unless ``with_stiffness``."""
+    start = Motion(u0, v0, a0)
+    history = History(f, S, stick, elem, slider)
+    control = constants.static if quasi_static else constants.dynamic
+    jacobian = Jacobian(lu, piv, have_lu)
     system, spec = constants.system, constants.spec
-    u0, v0, a0 = start
     n = system.n
     idx = spec.support
     iz, ix = idx[SEAT_Z], idx[SEAT_X]
@@ -289,7 +297,8 @@ def advance(start, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, j
     status, its, ev, jac, norm, scale = newton_solve(
         Motion(u, v, a), start, f0, h, quasi_static, control, jacobian, system, history)
     if status != CONVERGED:
-        return StepResult(status, its, norm, scale, carried, jac, history, np.nan)
+        return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have, stick,
+                          elem, slider, np.nan)
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
@@ -310,10 +319,9 @@ def advance(start, f0, dudz0, energy0, z_end, x_end, h, quasi_static, control, j
     carried_part(carried, layout, C_ENERGY)[0] = energy
     write_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
     stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
-    kept = History(carried_part(carried, layout, C_CONTACT_F),
-                   carried_part(carried, layout, C_CONTACT_S), unchanged_or(history.stick, new.stick),
-                   unchanged_or(history.elem, new.elem), unchanged_or(history.slider, new.slider))
-    return StepResult(status, its, norm, scale, carried, jac, kept, stiffness)
+    return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have,
+                      unchanged_or(stick, new.stick), unchanged_or(elem, new.elem),
+                      unchanged_or(slider, new.slider), stiffness)
 
 
 @inlined
@@ -339,16 +347,16 @@ def static_stiffness(u, h, system, history, seat_z):
 
 
 @kernel
-def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout, record):
+def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
     sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),
     and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
     z, x (n,), slip, stick, friction force (n, n_c)).
 
     carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
-    k0 − 1; jacobian = (``records.Jacobian``, step size it is for); control, constants,
-    layout as ``advance``. Stops after the last sample, at a step that does not converge
-    (for Python to cut it) or after a step that moved a contact to another segment (the
+    k0 − 1; jacobian = (``records.Jacobian``, step size it is for); constants, layout as
+    ``advance``. Stops after the last sample, at a step that does not converge (for
+    Python to cut it) or after a step that moved a contact to another segment (the
     system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
     the history and size of the last step)."""
     flat, t, history = carried
@@ -358,17 +366,18 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, control, constants, layout
     before, h_last = history, 0.0
     for k in range(k0, h.shape[0]):
         keep = jac.have and (quasi_static or h[k] == h_lu)
-        r = advance(Motion(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
-                           carried_part(flat, layout, C_A)),
-                    carried_part(flat, layout, C_F0), carried_part(flat, layout, C_DUDZ),
-                    carried_part(flat, layout, C_ENERGY)[0], z[k], x[k], h[k], quasi_static,
-                    control, Jacobian(jac.lu, jac.piv, keep), constants, history, layout,
+        r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
+                    carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
+                    carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
+                    z[k], x[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
+                    history.f, history.S, history.stick, history.elem, history.slider, layout,
                     WITH_STIFFNESS)
         if r.status != CONVERGED:
             return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
-        flat, jac = r.carried, r.jacobian
+        flat, jac = r.carried, Jacobian(r.lu, r.piv, r.have_lu)
         before, h_last, h_lu = history, h[k], h[k]
-        history = r.history
+        history = History(carried_part(flat, layout, C_CONTACT_F),
+                          carried_part(flat, layout, C_CONTACT_S), r.stick, r.elem, r.slider)
         t += h[k]
         copy_into(outputs[k], carried_part(flat, layout, C_OUTPUTS))
         stiffness[k] = r.stiffness

@@ -42,7 +42,7 @@ import numpy as np
 from . import step_kernel
 from .assembly import assemble_system
 from .contact import ContactResult
-from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, Motion, System
+from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, System
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
 from .step_kernel import commit_history, run, static_stiffness, write_outputs
 
@@ -222,14 +222,15 @@ class CompiledStructure:
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
         before = history_arrays(state)                               # allocates new factors
         r = step_kernel.advance(
-            Motion(state.u, state.v, state.a), state.f0, state.dudz, state.energy, z_end, x_end,
-            h, quasi_static, self._control[quasi_static], Jacobian(lu, piv, have_lu),
-            self._constants(state), before, self._layout.offsets, with_stiffness)
+            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
+            quasi_static, lu, piv, have_lu, self._constants(state), *before,
+            self._layout.offsets, with_stiffness)
         if r.status != CONVERGED:
-            raise NotConverged(f"{NEWTON_FAILURES[r.status].format(MAX_NEWTON)} (residual {r.norm:.3g} N, "
-                               f"tolerance {self._control[quasi_static].rtol * r.scale:.3g} N)")
-        return self._state_of(r.carried, state.t + h, r.history, r.jacobian, before, h,
-                              quasi_static, r.stiffness if with_stiffness else None)
+            control = self._control[quasi_static]
+            raise NotConverged(f"{NEWTON_FAILURES[r.status].format(control.max_iter)} (residual "
+                               f"{r.norm:.3g} N, tolerance {control.rtol * r.scale:.3g} N)")
+        return self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu), before,
+                              h, quasi_static, r.stiffness if with_stiffness else None)
 
     def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
         """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
@@ -239,8 +240,8 @@ class CompiledStructure:
         lu, piv = state.jacobian if have_lu else self._no_factors
         k_next, failed, (carried, t, history), (jacobian, _), before, h_last = run(
             k, h, z, x, quasi_static, (self._carried(state), state.t, history_arrays(state)),
-            (Jacobian(lu, piv, have_lu), key[1]), self._control[quasi_static],
-            self._constants(state), self._layout.offsets, record.arrays)
+            (Jacobian(lu, piv, have_lu), key[1]), self._constants(state), self._layout.offsets,
+            record.arrays)
         if k_next > k:
             state = self._state_of(carried, t, history, jacobian, before, h_last,
                                    quasi_static, record.stiffness[k_next - 1])

@@ -348,7 +348,7 @@ class ModalStructure(CompiledStructure):
         self.design = design
         self.friction_code = MODEL_CODES[design.friction.model]
         self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider)
-        self._constants_ = step_constants(self._system_, self._output_spec)
+        self._constants_ = step_constants(self._system_, self._output_spec, self._control)
 
     def _system(self, state):
         """The ``records.System`` (the same for every state: each contact keeps its patch)."""

@@ -1,0 +1,165 @@
+"""The beam fidelity's structure back end: co-rotational beam leaves, node-to-segment
+contacts, the eye and shackle joints, all in the compiled kernels of ``step_kernel``.
+
+``BeamStructure`` builds the compiled system of a design (mesh, DOF map, band assembler,
+the arrays ``assembly.assemble_system`` takes) and steps it in one compiled call per step
+(``step_kernel.advance``) or per stretch of a rig path (``step_kernel.run``). It supplies
+the interface of ``structure.py`` to the driver (``model.LeafSpring``).
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from . import joints
+from .assembly import BandedAssembler, build_dof_map
+from .friction import MODEL_CODES
+from .geometry import build_mesh
+from .outputs import OutputLayout
+from .records import BeamLeaves, BeamOutputs, Contacts, Slider
+from .step_kernel import CarriedLayout, step_constants
+from .stress import StressRecovery
+from .structure import NO_LINK, CompiledStructure, controls, make_system
+
+CONTACT_CANDIDATES = 0          # master elements either side a contact may move onto: 0 keeps each
+                                # on the element the mesh centres on it (slips are a few mm on
+                                # 60–80 mm segments; beyond its ends the segment is extended)
+
+
+class BeamStructure(CompiledStructure):
+    """The beam leaves of ``design`` (a Design) with the generalized-α ``integrator``;
+    ``seat_x_prescribed``: the seat's fore-aft position is an input instead of free."""
+    fidelity = "beam"
+
+    def __init__(self, design, integrator, seat_x_prescribed: bool):
+        self.design = d = design
+        self.integrator = integrator
+        self.seat_x_prescribed = bool(seat_x_prescribed)
+        self.mesh = mesh = build_mesh(d)
+        self.shackle = d.mounting.rear == "shackle"
+        self.has_slider = not self.shackle
+        eye = mesh.X0[mesh.rear_eye]
+        # tension shackle: the frame pin hangs the link below the eye
+        self._extra_X0 = (np.array([[eye[0], eye[1] - d.mounting.shackle_length]])
+                          if self.shackle else np.zeros((0, 2)))
+        n_c = self.n_contacts = len(mesh.contact_slave)
+        self.contact_elem0 = mesh.contact_elem0
+        half_of_elem = np.zeros(mesh.n_elem, dtype=int)
+        for h, elems in enumerate(mesh.half_elems):
+            half_of_elem[elems] = h
+        elem_first = np.array([mesh.half_elems[half_of_elem[e]][0] for e in range(mesh.n_elem)])
+        elem_last = np.array([mesh.half_elems[half_of_elem[e]][-1] for e in range(mesh.n_elem)])
+        cand = np.array([np.clip(np.arange(e - CONTACT_CANDIDATES, e + CONTACT_CANDIDATES + 1),
+                                 elem_first[e], elem_last[e]) for e in mesh.contact_elem0],
+                        dtype=int).reshape(n_c, 2 * CONTACT_CANDIDATES + 1)
+        self.cand_lo, self.cand_hi = cand.min(axis=1), cand.max(axis=1)
+        self.dofs = build_dof_map(mesh, self._extra_X0, seat_x_prescribed=self.seat_x_prescribed,
+                                  rear_fixed_z=not self.shackle, contact_elems=cand)
+        self.asm = BandedAssembler(self.dofs)
+        self.output_layout = OutputLayout(len(d.leaves), len(d.gauges))
+        nd = self.dofs.node_dofs
+        elem_dofs = nd[mesh.conn].reshape(mesh.n_elem, 6)
+        X0a, X0b = mesh.X0[mesh.conn[:, 0]], mesh.X0[mesh.conn[:, 1]]
+        n_u = self.dofs.n_unknown
+        mass = np.zeros(self.dofs.n_all)
+        for j, m in ((0, mesh.mass_node), (1, mesh.mass_node), (2, mesh.inertia_node)):
+            np.add.at(mass, nd[:mesh.n_node, j], m)
+        self._mass = mass[:n_u]
+        self.stress = StressRecovery(d, mesh)
+        lowest = len(d.leaves) - 1
+        seat_point0 = np.array([0.0, mesh.X0[mesh.clamp_nodes[2 * lowest], 1]
+                                - 0.5 * d.leaves[lowest].thickness_centre])
+        # outputs: support DOFs, My from the clamp-edge element ends, stresses
+        clamp_elems = np.array([elems[0] for elems in mesh.half_elems])
+        clamp_nodes = mesh.conn[clamp_elems, 0]
+        self._output_spec = BeamOutputs(self.support_index, clamp_elems, mesh.X0[clamp_nodes],
+                                        nd[clamp_nodes], seat_point0, self.stress.stations,
+                                        self.stress.gauge_data)
+        self._control = controls(self._mass[:, None], integrator)
+        self._no_factors = (np.zeros((n_u, self.asm.ldab)), np.zeros(n_u, dtype=np.int32))
+        self._contact_side = mesh.contact_side.astype(float)
+        self._leaves = BeamLeaves(elem_dofs, X0a, X0b, mesh.EA, mesh.kb, self.asm.targets(elem_dofs))
+        self._layout = CarriedLayout(self.dofs.n_all, n_u, n_c, self.output_layout.size,
+                                     (len(elem_dofs), 3))
+        if self.shackle:
+            pivot = mesh.n_node
+            link_dofs = np.concatenate([nd[pivot], nd[mesh.rear_eye]])[None, :]
+            self._link = BeamLeaves(link_dofs, self._extra_X0, mesh.X0[[mesh.rear_eye]],
+                                    np.array([joints.SHACKLE_AXIAL_STIFFNESS]), np.zeros((1, 2, 2)),
+                                    self.asm.targets(link_dofs))
+            slider = np.zeros(0, dtype=np.int64)
+        else:
+            self._link = NO_LINK
+            slider = np.array(self.dofs.rear_eye, dtype=np.int64)
+        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)))
+        self.set_laws(d)
+
+    # ------------------------------------------------------------------ parameters
+    def set_laws(self, design) -> None:
+        """The contact and friction laws of ``design`` (its other fields as built)."""
+        self.design = design
+        self.friction_code = MODEL_CODES[design.friction.model]
+        self._systems = {}              # compiled systems by master elements (``_system``)
+        self._step_constants = {}       # their StepConstants (``_constants``)
+
+    # ------------------------------------------------------------------ the compiled system
+    @cached_property
+    def support_index(self) -> np.ndarray:
+        """The support DOFs of ``step_kernel.support_outputs``."""
+        d = self.dofs
+        pivot = d.node_dofs[self.mesh.n_node] if self.shackle else (-1, -1)
+        return np.array([d.seat_z, d.seat_x, self.seat_x_prescribed, *d.front_eye, *d.rear_eye,
+                         *pivot[:2]], dtype=np.int64)
+
+    def _system(self, state) -> tuple:
+        """The compiled system (``step_kernel.advance``) for the master elements of
+        ``state`` (cached: they change only when a contact moves to another segment)."""
+        key = state.contact_elem.tobytes()
+        system = self._systems.get(key)
+        if system is None:
+            X0c, offc, dofs_c, arc0, len0 = self._contact_arrays(state.contact_elem)
+            contacts = Contacts(X0c, offc, dofs_c, arc0, len0, self._contact_side,
+                                self.asm.targets(dofs_c))
+            system = self._systems[key] = make_system(self, self._leaves, self._link, contacts,
+                                                      self._slider)
+        return system
+
+    def _constants(self, state):
+        """``step_kernel.StepConstants`` of ``_system(state)`` and the output spec (cached
+        with the system)."""
+        key = state.contact_elem.tobytes()
+        constants = self._step_constants.get(key)
+        if constants is None:
+            constants = self._step_constants[key] = step_constants(
+                self._system(state), self._output_spec, self._control)
+        return constants
+
+    def _contact_arrays(self, elem):
+        m = self.mesh
+        a, b = m.conn[elem, 0], m.conn[elem, 1]
+        s = m.contact_slave
+        nodes = np.stack([s, a, b], axis=1)                                  # (n_c, 3)
+        X0 = m.X0[nodes]                                                      # (n_c, 3, 2)
+        off = np.stack([m.contact_offset0, m.fibre_offset0[a], m.fibre_offset0[b]], axis=1)
+        dofs = self.dofs.node_dofs[nodes].reshape(len(s), 9)
+        return X0, off, dofs, m.fibre_arc0[elem], m.fibre_len0[elem]
+
+    # ------------------------------------------------------------------ results
+    @property
+    def mass(self) -> float:
+        """Mass of the leaves outside the clamp (kg); the clamp region moves with the seat."""
+        return float(self.mesh.mass_node.sum())
+
+    def mass_matrix(self, keep) -> np.ndarray:
+        """Mass matrix of the kept unknowns (lumped) for ``modes``."""
+        return np.diag(self._mass[keep])
+
+    def nodal_displacements(self, u) -> np.ndarray:
+        """(n_node, 3) nodal (ux, uz, θ) from the DOF vector (fixed DOFs are zero)."""
+        return u[self.dofs.node_dofs[:self.mesh.n_node]]
+
+    def stress_field(self, state):
+        """The von Mises field of ``state`` (stress.StressField)."""
+        local, length = state.field_forces
+        return self.stress.field(local, length, self.nodal_displacements(state.u))

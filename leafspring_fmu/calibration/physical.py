@@ -35,13 +35,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+
 import numpy as np
 
+from ..limits import FRICTION_PARAMETERS, seat_travel
 from .record import REVERSAL_TOLERANCE, RigRecord, turning_points
 from .statistics import Uncertainty, uncertainty
 
 MM = 1e-3
-FRICTION = ("interleaf_static", "interleaf_dynamic", "shackle_static", "shackle_dynamic")
+FRICTION = FRICTION_PARAMETERS
 PARAMETERS = FRICTION + ("stick_stiffness_N_per_mm", "deflection_offset_mm")
 DEFAULT_PARAMETERS = FRICTION
 MU_MAX = 1.0                   # steel on steel, greased to dry and rusty: well inside [0, 1]
@@ -283,7 +285,7 @@ def fit_physical(design, record: RigRecord, parameters=DEFAULT_PARAMETERS, incre
     fitted = tuple(p for p in PARAMETERS if p in parameters)
     if record.n <= len(fitted) + 1:
         raise ValueError(f"{record.n} rows for {len(fitted)} parameters: need more rows than parameters + 1")
-    lo_t, hi_t = -design.rebound_limit, design.jounce_limit
+    lo_t, hi_t = seat_travel(design)
     off = (max(-OFFSET_MAX * MM, lo_t - float(record.z.min())), min(OFFSET_MAX * MM, hi_t - float(record.z.max())))
     if "deflection_offset_mm" not in fitted:
         off = (0.0, 0.0)

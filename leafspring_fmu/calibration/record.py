@@ -17,6 +17,8 @@ from typing import Optional
 
 import numpy as np
 
+from ..limits import seat_travel
+
 MM = 1e-3
 REQUIRED = ("deflection_mm", "force_N")
 OPTIONAL = ("time_s",)
@@ -111,7 +113,7 @@ def read_record(path, design=None, min_rows: int = MIN_ROWS) -> RigRecord:
     F = np.array(data["force_N"], dtype=float)
     t = np.array(data["time_s"], dtype=float) if "time_s" in data else None
     if design is not None:
-        lo, hi = -design.rebound_limit / MM, design.jounce_limit / MM
+        lo, hi = (z / MM for z in seat_travel(design))
         bad = np.flatnonzero(np.isfinite(z_mm) & ((z_mm < lo) | (z_mm > hi)))
         problems += _limited([f"row {i + 1} (line {line_of[i]}): deflection_mm = {z_mm[i]:g}: allowed range "
                               f"[{lo:g}, {hi:g}] (the design's rebound and jounce limits)" for i in bad])

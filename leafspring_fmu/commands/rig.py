@@ -146,7 +146,8 @@ def run_loops(spring, preload: float, amplitudes, increment_for, cycles: int = 1
 
 
 def _problems(args, design) -> list[str]:
-    lo, hi = -design.rebound_limit / MM, design.jounce_limit / MM
+    from ..limits import seat_travel
+    lo, hi = (z / MM for z in seat_travel(design))
     problems = [f"--path-mm {p:g}: allowed range [{lo:g}, {hi:g}] (design travel limits)"
                 for p in (args.path_mm or []) if not lo <= p <= hi]
     if args.path_mm is not None and len(args.path_mm) < 2:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..limits import seat_travel
 from .rig import _rows_table, number_list, positive
 
 MM = 1e-3
@@ -111,9 +112,10 @@ def execute(args) -> int:
         problems.append(f"--cycles {args.cycles}: must be >= 2 (the first cycle ramps in)")
     if args.steps_per_cycle < 8:
         problems.append(f"--steps-per-cycle {args.steps_per_cycle}: must be >= 8")
-    if args.preload_mm + max(args.amplitudes_mm) > design.jounce_limit / MM:
+    jounce_mm = seat_travel(design)[1] / MM
+    if args.preload_mm + max(args.amplitudes_mm) > jounce_mm:
         problems.append(f"--preload-mm {args.preload_mm:g} + amplitude {max(args.amplitudes_mm):g}: "
-                        f"exceeds the jounce limit {design.jounce_limit / MM:g} mm")
+                        f"exceeds the jounce limit {jounce_mm:g} mm")
     if problems:
         print("leafspring stress: " + "; ".join(problems), file=sys.stderr)
         return 2

@@ -8,13 +8,12 @@ import json
 import time
 from pathlib import Path
 
+import distributed                 # the test extra
 import numpy as np
 import pytest
 
 from vehicle_demo import vehicles
 from vehicle_demo.campaign import Case, run_cases
-
-distributed = pytest.importorskip("distributed")
 
 G = vehicles.GRAVITY
 

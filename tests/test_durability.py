@@ -237,7 +237,7 @@ def test_rpc3_round_trip_with_independent_reader(tmp_path, data_type):
 @pytest.mark.parametrize("data_type", ["SHORT_INTEGER", "FLOATING_POINT"])
 def test_rpc3_read_by_the_rpc3_file_package(tmp_path, data_type):
     # a second, third-party reader (PyPI rpc3-file, in the test extra)
-    rpc3 = pytest.importorskip("rpc3")
+    import rpc3
     rpc3.progressbar = False
     chans = _channels()
     E.write_rpc3(tmp_path / "run.rsp", chans, data_type=data_type)

@@ -656,7 +656,7 @@ class ZRamp(Fmi2Slave):
 
 
 def test_libcosim_drives_the_fmu(fmu, tmp_path):
-    libcosim = pytest.importorskip("libcosimpy.CosimExecution", reason="libcosimpy (PyPI) not installed")
+    import libcosimpy.CosimExecution as libcosim       # the test extra
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

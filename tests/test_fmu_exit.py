@@ -27,7 +27,5 @@ def exit_fmu(fmu, tmp_path_factory):
 @pytest.mark.parametrize("case", ["fmu2slave_no_free", "fmu2slave_free_instance",
                                   "fmu2slave_free_library", "simulate_fmu", "c_host", "libcosim"])
 def test_every_run_exits_with_status_zero(exit_fmu, case):
-    if case == "libcosim":
-        pytest.importorskip("libcosimpy", reason="libcosimpy (PyPI) not installed")
     result = run_case(case, exit_fmu, RUNS.get(case, 5))
     assert result["non_zero"] == 0, result

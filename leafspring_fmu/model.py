@@ -26,8 +26,10 @@ from .beam_structure import BeamStructure
 from .design import Design, load_design
 from .errors import ConvergenceError, DesignError
 from .limits import FRICTION_PARAMETERS, parameter_problems, seat_problems, seat_travel
-from .outputs import SCALAR_OUTPUTS, UNITS, OutputLayout   # noqa: F401  (public here too)
+from .outputs import (B_SUBSTEPS, BALANCE_NAMES, SCALAR_OUTPUTS, UNITS,  # noqa: F401  (public
+                      OutputLayout)                                      # here too)
 from .solver import GeneralizedAlpha
+from .substeps import StepControl
 from .structure import (MAX_CUTS, FrictionHistory, NotConverged, State, commit, keep_tangent,
                         range_problems)
 
@@ -85,7 +87,8 @@ class Outputs(Mapping):
 
 _STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
                        "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "dudz",
-                       "outputs")     # the State fields that are an array or a number as they are
+                       "outputs", "work", "contact_gap", "contact_damping_f")
+                       # the State fields that are an array or a number as they are
 
 
 class _Recorder:
@@ -148,6 +151,8 @@ class Result:
             cols[f"stress_leaf{i + 1}_Pa"] = self.data["stress_leaf"][:, i]
         for i in range(self.data["gauge"].shape[1]):
             cols[f"gauge{i + 1}_Pa"] = self.data["gauge"][:, i]
+        for name in BALANCE_NAMES:
+            cols[f"{name}_{UNITS[name]}"] = self.data[name]
         header = ",".join(cols)
         np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",", header=header,
                    comments="", fmt="%.10g")
@@ -161,17 +166,19 @@ class LeafSpring:
     cache_dir, second_order, see ``solid.modal_spring.ModalStructure``).
     quasi_static: each step a static equilibrium (no inertia); seat_x_prescribed: the
     seat's fore-aft position is an input instead of free; rho_inf: spectral radius of
-    the generalized-α integrator; rig_rate: deflection rate (m/s) the quasi-static path
-    is taken at (time of the rig test; matters for the velocity-regularised law only).
+    the generalized-α integrator; step_control: the sub-stepping of dynamic steps
+    (``substeps.StepControl``; ``StepControl.off()``: every step whole); rig_rate:
+    deflection rate (m/s) the quasi-static path is taken at (time of the rig test;
+    matters for the velocity-regularised law only).
     """
 
     def __init__(self, design, *, quasi_static: bool = False, seat_x_prescribed: bool = False,
                  rho_inf: float = 0.8, rig_rate: float = 1.5e-3, fidelity: str = "beam",
-                 **options):
+                 step_control: Optional[StepControl] = None, **options):
         design = load_design(design)
         self.quasi_static_mode = bool(quasi_static)
         self.seat_x_prescribed = bool(seat_x_prescribed)
-        self.integrator = GeneralizedAlpha(rho_inf)
+        self.integrator = GeneralizedAlpha(rho_inf, step_control or StepControl())
         self.rig_rate = rig_rate
         self.structure = make_structure(fidelity, design, self.integrator, self.seat_x_prescribed,
                                         **options)
@@ -234,13 +241,17 @@ class LeafSpring:
                            contact_f=np.zeros(n_c), contact_S=np.zeros(n_c),
                            contact_stick=np.ones(n_c, dtype=bool),
                            contact_elem=s.contact_elem0.copy(), slider_f=0.0, slider_S=0.0,
-                           slider_stick=True, energy=0.0, dudz=np.zeros(s.dofs.n_unknown))
+                           slider_stick=True, energy=0.0, dudz=np.zeros(s.dofs.n_unknown),
+                           work=np.zeros(3), contact_gap=np.zeros(n_c),
+                           contact_damping_f=np.zeros(n_c))
         ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
         self.state.contact_S = ev["contact"].S.copy()
         before = copy.copy(self.state)
         commit(s, self.state, ev)
         keep_tangent(self.state, before, 1.0)
         self.state.f0 = ev["R"]
+        self.state.contact_gap = ev["contact"].gap.copy()
+        self.state.contact_damping_f = s.energies(self.state, ev)[2]
         self.state.outputs = s.outputs(self.state, ev)
         self.state.field_forces = (ev["local"], ev["length"])
 
@@ -381,11 +392,31 @@ class LeafSpring:
         return self.structure.stress_field(self.state)
 
     # ------------------------------------------------------------------ stepping
-    def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
+    def _advance(self, state, h, z_end, x_end, quasi_static, with_stiffness=False):
+        """The step of the back end from ``state``, taken again in the sub-steps it wants
+        (``substeps.py``: a stick–slip or open–close transition in it, or a local error
+        above the tolerance); the new State, its ``substeps`` output the sub-steps taken.
+        ``state`` is never changed."""
+        new, wanted, taken = self._trial(state, h, z_end, x_end, quasi_static, 0, with_stiffness)
+        if wanted > 1:
+            z0, x0 = self._z_of(state), float(state.u[self.dofs.seat_x])
+            new, taken = state, 0
+            for i in range(1, wanted + 1):
+                new, _, cuts = self._trial(new, h / wanted, z0 + (z_end - z0) * i / wanted,
+                                           x0 + (x_end - x0) * i / wanted, quasi_static, 1,
+                                           with_stiffness and i == wanted)
+                taken += cuts
+        if taken > 1:
+            new.outputs[B_SUBSTEPS] = taken
+        return new
+
+    def _trial(self, state, h, z_end, x_end, quasi_static, depth, with_stiffness=False):
         """The trial step of the back end from ``state``; a step that does not converge
-        is cut in two halves, down to h / 2**MAX_CUTS. ``state`` is never changed."""
+        is cut in two halves, down to h / 2**MAX_CUTS. Returns (the new State, the
+        sub-steps the step wants, the steps taken)."""
         try:
-            return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness)
+            new, wanted = self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness)
+            return new, wanted, 1
         except (NotConverged, ZeroDivisionError, FloatingPointError) as exc:
             if depth >= MAX_CUTS:
                 raise ConvergenceError(
@@ -393,8 +424,10 @@ class LeafSpring:
                     f"{z_end:.6g} m after cutting the step to {h:.3g} s: {exc}") from None
         z0, x0 = self._z_of(state), float(state.u[self.dofs.seat_x])
         zm, xm = 0.5 * (z0 + z_end), 0.5 * (x0 + x_end)
-        mid = self._advance(state, 0.5 * h, zm, xm, quasi_static, depth + 1)
-        return self._advance(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1)
+        mid, _, first = self._trial(state, 0.5 * h, zm, xm, quasi_static, depth + 1)
+        new, _, second = self._trial(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1,
+                                     with_stiffness)
+        return new, 1, first + second
 
     def _z_of(self, state) -> float:
         return float(state.u[self.dofs.seat_z])

@@ -25,6 +25,9 @@ class Control(NamedTuple):
     contraction: float        # renew the Jacobian when the residual falls slower than this
     min_step: float           # shortest backtracked Newton step
     secant_min_dz: float      # m: smallest seat increment that updates the secant du/dz
+    substep_tolerance: float  # m: local error of a dynamic step above which it is sub-stepped
+    event_substeps: int       # sub-steps of a dynamic step with a stick-slip/open-close transition
+    max_substeps: int         # most sub-steps of a step (1: none; quasi-static steps: 1)
 
 
 class BeamLeaves(NamedTuple):
@@ -160,6 +163,7 @@ class StepResult(NamedTuple):
     elem: np.ndarray          # old one's arrays where they did not change)
     slider: np.ndarray
     stiffness: float          # static dFz/dz (N/m), NaN unless asked for
+    substeps: int             # sub-steps the step wants (``substeps.substeps_wanted``; 1: none)
 
 
 class BeamOutputs(NamedTuple):

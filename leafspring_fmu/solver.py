@@ -8,7 +8,7 @@ enters through f), Newmark updates for u₁, v₁.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import llvmlite.binding as llvm
 import numpy as np
@@ -18,11 +18,15 @@ from numba.extending import get_cython_function_address
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 from .jit import callee, inlined, kernel
 from .records import Jacobian
+from .substeps import StepControl
 
 
 @dataclass(frozen=True)
 class GeneralizedAlpha:
+    """The integrator with spectral radius ``rho_inf`` and the sub-stepping of its
+    dynamic steps (``substeps.StepControl``)."""
     rho_inf: float = 0.8
+    step_control: StepControl = field(default_factory=StepControl)
 
     @property
     def alpha_m(self) -> float:

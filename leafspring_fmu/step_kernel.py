@@ -24,21 +24,25 @@ from numba.experimental import structref
 from numba.extending import overload
 
 from .assembly import TANGENT, assemble_system
+from .energy import N_WORK, W_DAMPING, W_INPUT, W_NUMERICAL, damping_work, kinetic_energy, \
+    step_work, strain_energy
 from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
-from .outputs import ENERGY, FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL
+from .outputs import (B_DAMPING, B_INPUT, B_KINETIC, B_NUMERICAL, B_STRAIN, B_SUBSTEPS, ENERGY,
+                      FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL)
 from .joints import SLIDER_PENALTY
 from .records import BeamOutputs, History, Jacobian, ModalOutputs, Motion, StepResult
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
 from .stress import summarise
+from .substeps import local_error, substeps_wanted, transitions
 
 # support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
 # eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
 # the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
- C_ENERGY) = range(11)
+ C_ENERGY, C_WORK, C_GAP, C_DAMPING_F) = range(14)
 WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see assembly.TANGENT)
 
 
@@ -46,12 +50,15 @@ class CarriedLayout:
     """Where the parts of a step's carried vector sit: u, v, a, f0 (n_all,), du/dz (n,),
     committed contact friction force and slip (n_c,), outputs (n_out,), the leaves'
     ``local`` results (``local_shape``: beam (n_e, 3), modal (n_h, p)), their ``length``
-    results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``).
-    ``offsets`` (12,) int: the start of each part and the total length, for the kernels."""
+    results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``), the
+    cumulative work terms (``energy.N_WORK``: input, damping, numerical), the contacts'
+    gaps and damping forces (n_c,) (``energy.strain_energy``). ``offsets`` (15,) int: the
+    start of each part and the total length, for the kernels."""
 
     def __init__(self, n_all: int, n: int, n_c: int, n_out: int, local_shape: tuple):
         rows, cols = local_shape
-        sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1)
+        sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1, N_WORK,
+                 n_c, n_c)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         self._local_shape = (rows, cols)
@@ -221,6 +228,27 @@ def _modal_outputs(spec, ev, u, out):
 
 
 @kernel
+def balance_outputs(out, work, T, V, substeps):
+    """The energy balance and the sub-step count into the tail of ``out``
+    (``outputs.BALANCE_NAMES``); work: the cumulative (input, damping, numerical) (J)."""
+    size = out.shape[0]
+    out[size + B_INPUT] = work[W_INPUT]
+    out[size + B_KINETIC] = T
+    out[size + B_STRAIN] = V
+    out[size + B_DAMPING] = work[W_DAMPING]
+    out[size + B_NUMERICAL] = work[W_NUMERICAL]
+    out[size + B_SUBSTEPS] = substeps
+
+
+@kernel
+def state_energies(ev, u, v, system, mass, contact_f, slider_f):
+    """(kinetic, strain energy (J), contact damping forces (n_c,)) of the evaluation ``ev``
+    at (u, v) with the committed stick forces (``energy.strain_energy``)."""
+    V, F_d = strain_energy(ev, u, system, contact_f, slider_f, system.friction_code)
+    return kinetic_energy(mass, v, system.n), V, F_d
+
+
+@kernel
 def write_outputs(ev, u, energy, spec, out):
     """All outputs of the evaluation ``ev`` (``records.Evaluation``) at u (n_all,) into
     ``out`` (``outputs.OutputLayout``): the supports' and the leaves' (``leaf_outputs``)."""
@@ -253,7 +281,8 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
 
 @kernel
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, piv, have_lu,
-            constants, f, S, stick, elem, slider, layout, with_stiffness):
+            constants, f, S, stick, elem, slider, layout, with_stiffness, local0, work0, gap0,
+            damping_f0):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
     seat ramps to z_end (and x_end if prescribed): predictor, modified Newton
     (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
@@ -262,13 +291,16 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     constants (``StepConstants``): the ``records.System``, the output spec
     (``records.BeamOutputs`` or ``ModalOutputs``) and the ``records.Control``; the
     committed friction history f, S, stick, elem (n_c,), slider [f, S, stick]; layout:
-    the ``CarriedLayout.offsets``. Plain arrays, not records, come in from Python: numba
+    the ``CarriedLayout.offsets``; local0 the leaves' local results at the start (flat),
+    work0 the cumulative work terms, gap0 and damping_f0 (n_c,) the contacts' gaps and
+    damping forces there (``energy``). Plain arrays, not records, come in from Python: numba
     types a named tuple from Python field by field (tens of µs per step), an array in
     its fast path; inside, everything is a record. Returns a ``records.StepResult``: the
     carried vector (u, v, a, the new f0, du/dz, contact f and S, outputs, local results,
-    energy) is only meaningful if the step converged; the new history holds the old
-    one's arrays where they did not change; the static stiffness (``static_stiffness``)
-    is NaN unless ``with_stiffness``."""
+    energy, work terms, gaps, damping forces) is only meaningful if the step converged;
+    the new history holds the old one's arrays where they did not change; the static
+    stiffness (``static_stiffness``) is NaN unless ``with_stiffness``; ``substeps`` the
+    sub-steps it wants (``substeps.substeps_wanted``; 1 for a quasi-static step)."""
     start = Motion(u0, v0, a0)
     history = History(f, S, stick, elem, slider)
     control = constants.static if quasi_static else constants.dynamic
@@ -298,7 +330,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
         Motion(u, v, a), start, f0, h, quasi_static, control, jacobian, system, history)
     if status != CONVERGED:
         return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have, stick,
-                          elem, slider, np.nan)
+                          elem, slider, np.nan, 1)
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
@@ -317,11 +349,30 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     copy_into(carried_part(carried, layout, C_LENGTH), ev.length)
     energy = energy0 + work
     carried_part(carried, layout, C_ENERGY)[0] = energy
-    write_outputs(ev, u, energy, spec, carried_part(carried, layout, C_OUTPUTS))
+    out = carried_part(carried, layout, C_OUTPUTS)
+    write_outputs(ev, u, energy, spec, out)
+    # the energy balance (``energy``): each term from its own expression
+    W_in, D = step_work(control, u0, v0, a0, f0, u, v, a, ev.R, n, quasi_static)
+    V, F_d = strain_energy(ev, u, system, new.f, new.slider[0], system.friction_code)
+    W_d = 0.0 if quasi_static else damping_work(system, local0.reshape(ev.local.shape), ev.local,
+                                                u0, u, gap0, ev.gap, damping_f0, F_d, h)
+    work_terms = carried_part(carried, layout, C_WORK)
+    work_terms[W_INPUT] = work0[W_INPUT] + W_in
+    work_terms[W_DAMPING] = work0[W_DAMPING] + W_d
+    work_terms[W_NUMERICAL] = work0[W_NUMERICAL] + D
+    copy_into(carried_part(carried, layout, C_GAP), ev.gap)
+    copy_into(carried_part(carried, layout, C_DAMPING_F), F_d)
+    balance_outputs(out, work_terms, 0.0 if quasi_static else kinetic_energy(control.mass, v, n),
+                    V, 1.0)
+    wanted = 1
+    if not quasi_static and control.max_substeps > 1:
+        wanted = substeps_wanted(transitions(stick, new.stick, gap0, ev.gap, slider[2], new.slider[2]),
+                                 local_error(a0, a, h, control.beta, n), control.substep_tolerance,
+                                 control.event_substeps, control.max_substeps)
     stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
     return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have,
                       unchanged_or(stick, new.stick), unchanged_or(elem, new.elem),
-                      unchanged_or(slider, new.slider), stiffness)
+                      unchanged_or(slider, new.slider), stiffness, wanted)
 
 
 @inlined
@@ -356,8 +407,9 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record)
     carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
     k0 − 1; jacobian = (``records.Jacobian``, step size it is for); constants, layout as
     ``advance``. Stops after the last sample, at a step that does not converge (for
-    Python to cut it) or after a step that moved a contact to another segment (the
-    system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
+    Python to cut it), at a step that wants sub-steps (``records.StepResult.substeps``,
+    for Python to take it again in sub-steps, reported as a failed step) or after a step
+    that moved a contact to another segment (the system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
     the history and size of the last step)."""
     flat, t, history = carried
     jac, h_lu = jacobian
@@ -371,8 +423,10 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record)
                     carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
                     z[k], x[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
                     history.f, history.S, history.stick, history.elem, history.slider, layout,
-                    WITH_STIFFNESS)
-        if r.status != CONVERGED:
+                    WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
+                    carried_part(flat, layout, C_WORK), carried_part(flat, layout, C_GAP),
+                    carried_part(flat, layout, C_DAMPING_F))
+        if r.status != CONVERGED or r.substeps > 1:
             return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
         flat, jac = r.carried, Jacobian(r.lu, r.piv, r.have_lu)
         before, h_last, h_lu = history, h[k], h[k]

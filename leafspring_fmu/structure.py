@@ -44,7 +44,8 @@ from .assembly import assemble_system
 from .contact import ContactResult
 from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, System
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
-from .step_kernel import commit_history, run, static_stiffness, write_outputs
+from .step_kernel import (balance_outputs, commit_history, run, state_energies, static_stiffness,
+                          write_outputs)
 
 MAX_NEWTON = 25
 MAX_CUTS = 10                   # step cut down to h / 2**10
@@ -66,11 +67,13 @@ NO_LINK = BeamLeaves(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 2)), np.zero
 def controls(mass_rows: np.ndarray, integrator) -> dict:
     """The ``records.Control`` of quasi-static (True) and dynamic (False) steps with the
     mass rows (n, 2km + 1) of a structure and its generalized-α ``integrator``."""
-    ga = integrator
+    ga, sc = integrator, integrator.step_control
     return {qs: Control(np.ascontiguousarray(mass_rows), ga.alpha_m, ga.alpha_f, ga.beta,
                         ga.gamma, RTOL_STATIC if qs else RTOL_DYNAMIC, FORCE_FLOOR, MAX_NEWTON,
                         CONTRACTION, MIN_STEP_LENGTH,
-                        SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC) for qs in (False, True)}
+                        SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC, float(sc.tolerance),
+                        int(sc.event_substeps), 1 if qs else int(sc.max_substeps))
+            for qs in (False, True)}
 
 
 def make_system(structure, leaves, link, contacts, slider) -> System:
@@ -126,6 +129,9 @@ class State:
     jacobian_key: tuple = ()  # (quasi_static, h) it belongs to
     outputs: np.ndarray = None  # outputs vector (``outputs.OutputLayout``)
     field_forces: tuple = ()  # (local beam forces, element lengths) for the stress field
+    work: np.ndarray = None  # (3,) cumulative input, damping and numerical work (J, ``energy``)
+    contact_gap: np.ndarray = None        # (n_c,) gaps (m) and damping forces (N) of the
+    contact_damping_f: np.ndarray = None  # contacts: the contact damping work's start values
 
 
 @dataclass
@@ -203,10 +209,19 @@ class CompiledStructure:
                                with_slider=self.has_slider)
 
     def outputs(self, state, ev) -> np.ndarray:
-        """The outputs vector of the evaluation ``ev`` at ``state``."""
+        """The outputs vector of the evaluation ``ev`` at ``state`` (its work terms
+        ``state.work``, one sub-step)."""
         out = np.zeros(self.output_layout.size)
         write_outputs(ev["raw"], state.u, state.energy, self._output_spec, out)
+        T, V, _ = self.energies(state, ev)
+        balance_outputs(out, state.work, T, V, 1.0)
         return out
+
+    def energies(self, state, ev) -> tuple:
+        """(kinetic, strain energy (J), the contacts' damping forces (n_c,)) of the
+        evaluation ``ev`` at ``state`` (``energy.py``)."""
+        return state_energies(ev["raw"], state.u, state.v, self._system(state),
+                              self._control[False].mass, state.contact_f, state.slider_f)
 
     def static_stiffness(self, u, before, h) -> float:
         """dFz/dz at u after a step of size h from the friction history ``before``."""
@@ -214,9 +229,10 @@ class CompiledStructure:
                                       self.dofs.seat_z))
 
     # ------------------------------------------------------------------ stepping
-    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False) -> State:
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False) -> tuple:
         """One step in the compiled kernel (with the static stiffness in the same call if
-        ``with_stiffness``); the new State. Raises NotConverged."""
+        ``with_stiffness``): (the new State, the sub-steps it wants,
+        ``substeps.substeps_wanted``). Raises NotConverged."""
         key = (True, 0.0) if quasi_static else (False, h)
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
@@ -224,13 +240,15 @@ class CompiledStructure:
         r = step_kernel.advance(
             state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
             quasi_static, lu, piv, have_lu, self._constants(state), *before,
-            self._layout.offsets, with_stiffness)
+            self._layout.offsets, with_stiffness, state.field_forces[0].ravel(), state.work,
+            state.contact_gap, state.contact_damping_f)
         if r.status != CONVERGED:
             control = self._control[quasi_static]
             raise NotConverged(f"{NEWTON_FAILURES[r.status].format(control.max_iter)} (residual "
                                f"{r.norm:.3g} N, tolerance {control.rtol * r.scale:.3g} N)")
-        return self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu), before,
-                              h, quasi_static, r.stiffness if with_stiffness else None)
+        new = self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu), before,
+                             h, quasi_static, r.stiffness if with_stiffness else None)
+        return new, int(r.substeps)
 
     def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
         """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
@@ -252,7 +270,8 @@ class CompiledStructure:
         local, length = state.field_forces
         return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
                                   state.contact_f, state.contact_S, state.outputs, local,
-                                  length, state.energy])
+                                  length, state.energy, state.work, state.contact_gap,
+                                  state.contact_damping_f])
 
     def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
                   stiffness) -> State:
@@ -260,7 +279,8 @@ class CompiledStructure:
         vector, time, the new friction history (``records.History``; f and S are the carried
         vector's), the ``records.Jacobian``, ``before`` the history the last step (of size
         h) started from; stiffness None if not computed."""
-        u, v, a, f0, dudz, f, S, outputs, local, length, energy = self._layout.views(carried)
+        (u, v, a, f0, dudz, f, S, outputs, local, length, energy, work, gap,
+         damping_f) = self._layout.views(carried)
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
@@ -274,7 +294,8 @@ class CompiledStructure:
                                               slider_stick_b > 0.5), h),
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
-                     outputs=outputs, field_forces=(local, length))
+                     outputs=outputs, field_forces=(local, length), work=work, contact_gap=gap,
+                     contact_damping_f=damping_f)
 
     # ------------------------------------------------------------------ the kept Jacobian
     def jacobian_arrays(self, jacobian) -> tuple:

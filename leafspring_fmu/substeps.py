@@ -1,0 +1,80 @@
+"""How many sub-steps a dynamic step needs (docs/time_step.md).
+
+A dynamic step of size h is taken whole first. It is taken again as m equal sub-steps
+(the seat ramping linearly across them, as across the step) when
+
+- a transition happened in it: a contact or the rear slider changed between stick and
+  slip, or a contact opened or closed. The friction force jumps there by (μs − μd)·F_n
+  and rings the leaves; m = EVENT_SUBSTEPS locates the transition within h/m;
+- or the generalized-α local error estimate of the step exceeds ERROR_TOLERANCE:
+  e = h²·|β − 1/6|·max_i |a1_i − a0_i| (the displacement error of the Newmark update
+  against a cubic, Zienkiewicz & Xie 1991), which is large while the leaves ring after
+  a stick–slip transition; m = ⌈(e / tol)^(1/3)⌉ brings the sub-steps' error (∝ h³) to
+  the tolerance.
+
+m is capped at MAX_SUBSTEPS. Quasi-static steps are never sub-stepped. The constants
+come from the convergence study in docs/time_step.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .jit import callee
+
+ERROR_TOLERANCE = 2e-7     # m: local displacement error of a step
+EVENT_SUBSTEPS = 4         # sub-steps of a step with a stick-slip or open-close transition
+MAX_SUBSTEPS = 16
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """The sub-stepping of dynamic steps: local error tolerance (m), sub-steps of a step
+    with a transition, most sub-steps of a step (1: no sub-stepping)."""
+    tolerance: float = ERROR_TOLERANCE
+    event_substeps: int = EVENT_SUBSTEPS
+    max_substeps: int = MAX_SUBSTEPS
+
+    @classmethod
+    def off(cls) -> "StepControl":
+        """Every step taken whole (a uniform step: the reference of a convergence study)."""
+        return cls(tolerance=float("inf"), event_substeps=1, max_substeps=1)
+
+    def __post_init__(self):
+        if not self.tolerance > 0.0:
+            raise ValueError(f"step control tolerance = {self.tolerance!r} m: must be > 0")
+        for name in ("event_substeps", "max_substeps"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise ValueError(f"step control {name} = {value!r}: must be an integer >= 1")
+
+
+@callee
+def transitions(stick0, stick1, gap0, gap1, slider_stick0, slider_stick1) -> bool:
+    """Whether any contact changed between stick and slip or between open and closed
+    (gap < 0: closed), or the slider between stick and slip, over a step (arrays (n_c,))."""
+    if (slider_stick0 > 0.5) != (slider_stick1 > 0.5):
+        return True
+    for c in range(stick1.shape[0]):
+        if stick0[c] != stick1[c] or (gap0[c] < 0.0) != (gap1[c] < 0.0):
+            return True
+    return False
+
+
+@callee
+def local_error(a0, a1, h, beta, n) -> float:
+    """h²·|β − 1/6|·max |a1 − a0| over the unknowns (m)."""
+    da = 0.0
+    for i in range(n):
+        da = max(da, abs(a1[i] - a0[i]))
+    return h * h * abs(beta - 1.0 / 6.0) * da
+
+
+@callee
+def substeps_wanted(event, error, tolerance, event_substeps, max_substeps) -> int:
+    """The sub-steps of a step with a transition (``event``) and local error ``error``."""
+    m = event_substeps if event else 1
+    if error > tolerance:
+        m = max(m, int(np.ceil((error / tolerance) ** (1.0 / 3.0))))
+    return min(m, max_substeps)

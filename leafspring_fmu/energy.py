@@ -9,9 +9,11 @@ internal force of all DOFs, M the mass rows of ``records.Control``):
   modal: ½ d_lᵀK d_l per half-body), the shackle link's, the contact penalty potential
   k·g^(e+1)/(e+1) + ½k_lin·g², the stick springs' f²/(2k_t) and the slider penalty ½k_p·u_z²;
 - friction work: the return mapping's (``friction.commit``, ``energy_dissipated``);
-- damping work: the stiffness-proportional damping β_d·Δεᵀ K_l Δε / h with the strain
-  increment of the step (and the slider penalty's), and the contact damping
-  ½(F_d0 + F_d1)·Δg_N with F_d = F_n − (k·g_N^e + k_lin·g_N);
+- damping work: the stiffness-proportional damping's ½(σ_d0 + σ_d1)·Δε, σ_d = β_d·K_l·ε̇
+  with the strain rates ε̇ of the velocities at both ends of the step (beam: axial and
+  chord-relative end rotation rates; modal: the local coordinates' rates), the slider
+  penalty's alike, and the contact damping ½(F_d0 + F_d1)·Δg_N with
+  F_d = F_n − (k·g_N^e + k_lin·g_N);
 - numerical dissipation of generalized-α: D = Δuᵀ M a_m − ½(v1 + v0)ᵀ M (v1 − v0)
   + (½ − α_f)·Δuᵀ (R1 − R0) over the unknowns, a_m = (1 − α_m)a1 + α_m a0: what the
   weighted equilibrium M a_m + (1 − α_f)R1 + α_f R0 = 0 takes out of the trapezoidal
@@ -30,6 +32,7 @@ from .beam import corotational
 from .jit import callee, kernel
 from .joints import SLIDER_PENALTY
 from .records import BeamLeaves, ModalLeaves
+from .solid.corotated import COMPLEX_STEP, _half_force
 
 # the cumulative work terms a step carries (``step_kernel.CarriedLayout`` C_WORK)
 W_INPUT, W_DAMPING, W_NUMERICAL = range(3)
@@ -96,6 +99,116 @@ def _section_energy(leaves, local0, local1):
 
 
 @callee
+def _beam_rates(leaves, u, v):
+    """Strain rates (n_e, 3) of the beam elements at (u, v) (n_all,): the axial rate and
+    the end rotation rates relative to the chord, ε̇ of ``beam.corotational``'s damping."""
+    m = leaves.dofs.shape[0]
+    rates = np.zeros((m, 3))
+    for e in range(m):
+        d = leaves.dofs[e]
+        ex = leaves.X0b[e, 0] - leaves.X0a[e, 0] + u[d[3]] - u[d[0]]
+        ez = leaves.X0b[e, 1] - leaves.X0a[e, 1] + u[d[4]] - u[d[1]]
+        l = np.sqrt(ex * ex + ez * ez)
+        c, s = ex / l, ez / l
+        dvx, dvz = v[d[3]] - v[d[0]], v[d[4]] - v[d[1]]
+        zr = (c * dvz - s * dvx) / l
+        rates[e, 0] = c * dvx + s * dvz
+        rates[e, 1] = v[d[2]] - zr
+        rates[e, 2] = v[d[5]] - zr
+    return rates
+
+
+@callee
+def _beam_rate_work(leaves, rates, local0, local1):
+    """½ Σ (ε̇0 + ε̇1)·Δσ over the elements, ``rates`` = ε̇0 + ε̇1 and σ the local forces
+    (n_e, 3): the damping work over a step divided by β_d (K_l⁻¹Δσ = Δε)."""
+    W = 0.0
+    for e in range(rates.shape[0]):
+        for j in range(3):
+            W += 0.5 * rates[e, j] * (local1[e, j] - local0[e, j])
+    return W
+
+
+@callee
+def _modal_rates(leaves, u, v):
+    """Rates of the linear-equivalent local coordinates (n_h, p) of the half-bodies at
+    (u, v): a complex step of ``solid.corotated._half_force`` along v."""
+    n_h, p = leaves.dofs.shape
+    rates = np.zeros((n_h, p))
+    h = COMPLEX_STEP
+    qc = np.zeros(p, dtype=np.complex128)
+    fc = np.zeros(p, dtype=np.complex128)
+    dc = np.zeros(p, dtype=np.complex128)
+    dl = np.zeros(p, dtype=np.complex128)
+    sv = np.zeros(p, dtype=np.complex128)
+    s0 = np.zeros(p, dtype=np.complex128)
+    kr = np.zeros(p, dtype=np.complex128)
+    hd = np.zeros((leaves.X0.shape[1], 2, p), dtype=np.complex128)
+    for e in range(n_h):
+        for j in range(p):
+            qc[j] = u[leaves.dofs[e, j]] + 1j * h * v[leaves.dofs[e, j]]
+        _half_force(leaves.X0[e], leaves.n_node[e], leaves.n_q[e], qc, leaves.K[e], leaves.H[e],
+                    leaves.offset[e], leaves.second_order, kr, fc, dc, dl, sv, s0, hd)
+        for j in range(leaves.n_q[e]):
+            rates[e, j] = dl[j].imag / h
+    return rates
+
+
+@callee
+def _modal_rate_work(leaves, rates, local0, local1):
+    """``_beam_rate_work`` of the half-bodies: ½ (ḋ0 + ḋ1)ᵀ K Δd."""
+    W = 0.0
+    n_h, p = rates.shape
+    for e in range(n_h):
+        for a in range(p):
+            t = 0.0
+            for b in range(p):
+                t += leaves.K[e, a, b] * (local1[e, b] - local0[e, b])
+            W += 0.5 * rates[e, a] * t
+    return W
+
+
+def _beam_rates_of(leaves, u, v):
+    return _beam_rates(leaves, u, v)
+
+
+def _modal_rates_of(leaves, u, v):
+    return _modal_rates(leaves, u, v)
+
+
+def strain_rates(leaves, u, v):
+    """The leaves' strain rates at (u, v) (shaped as ``records.Evaluation.local``)."""
+    return (_beam_rates_of if isinstance(leaves, BeamLeaves) else _modal_rates_of)(leaves, u, v)
+
+
+@overload(strain_rates, inline="always")
+def _strain_rates(leaves, u, v):
+    kind = getattr(leaves, "instance_class", None)
+    return {BeamLeaves: _beam_rates_of, ModalLeaves: _modal_rates_of}.get(kind)
+
+
+def _beam_rate_work_of(leaves, rates, local0, local1):
+    return _beam_rate_work(leaves, rates, local0, local1)
+
+
+def _modal_rate_work_of(leaves, rates, local0, local1):
+    return _modal_rate_work(leaves, rates, local0, local1)
+
+
+def rate_work(leaves, rates, local0, local1):
+    """½ (ε̇0 + ε̇1)ᵀ K_l Δε of the leaves (``rates`` = ε̇0 + ε̇1, local0/1 the local
+    results at both ends of the step): their damping work over it divided by β_d."""
+    work = _beam_rate_work_of if isinstance(leaves, BeamLeaves) else _modal_rate_work_of
+    return work(leaves, rates, local0, local1)
+
+
+@overload(rate_work, inline="always")
+def _rate_work(leaves, rates, local0, local1):
+    kind = getattr(leaves, "instance_class", None)
+    return {BeamLeaves: _beam_rate_work_of, ModalLeaves: _modal_rate_work_of}.get(kind)
+
+
+@callee
 def contact_normal(gap, F_n, law):
     """Penalty potential (J, summed) and damping forces F_d = F_n − F_elastic (n_c,) of
     contacts with gaps ``gap`` (m, − = penetration) and normal forces F_n (N)."""
@@ -158,22 +271,22 @@ def strain_energy(ev, u, system, contact_f, slider_f, friction_code):
 
 
 @callee
-def damping_work(system, local0, local1, u0, u1, gap0, gap1, F_d0, F_d1, h):
-    """Work of the structural damping (β_d·Δεᵀ K_l Δε / h over the leaves and the slider
-    penalty) and of the contact damping (½(F_d0 + F_d1)·(g_N1 − g_N0), g_N = −gap) over a
-    step of size h (s) (J)."""
+def damping_work(system, local0, local1, rates0, rates1, u0, u1, v0, v1, gap0, gap1, F_d0, F_d1):
+    """Work of the structural damping (½(σ_d0 + σ_d1)·Δε over the leaves, ``rates0/1``
+    their strain rates, and the slider penalty) and of the contact damping
+    (½(F_d0 + F_d1)·(g_N1 − g_N0), g_N = −gap) over a step (J)."""
     W = 0.0
     beta_d = system.beta_d
-    if beta_d > 0.0 and h > 0.0:
-        d = np.empty(local1.shape)
-        for e in range(d.shape[0]):
-            for j in range(d.shape[1]):
-                d[e, j] = local1[e, j] - local0[e, j]
-        W += 2.0 * beta_d / h * section_energy(system.leaves, d, d)
+    if beta_d > 0.0:
+        rates = np.empty(rates1.shape)
+        for e in range(rates.shape[0]):
+            for j in range(rates.shape[1]):
+                rates[e, j] = rates0[e, j] + rates1[e, j]
+        W += beta_d * rate_work(system.leaves, rates, local0, local1)
         sdofs = system.slider.dofs
         if sdofs.shape[0] > 0:
-            duz = u1[sdofs[1]] - u0[sdofs[1]]
-            W += beta_d / h * SLIDER_PENALTY * duz * duz
+            iz = sdofs[1]
+            W += 0.5 * beta_d * SLIDER_PENALTY * (v0[iz] + v1[iz]) * (u1[iz] - u0[iz])
     for c in range(gap1.shape[0]):
         W -= 0.5 * (F_d0[c] + F_d1[c]) * (gap1[c] - gap0[c])
     return W

@@ -87,7 +87,7 @@ class Outputs(Mapping):
 
 _STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
                        "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "dudz",
-                       "outputs", "work", "contact_gap", "contact_damping_f")
+                       "outputs", "work", "contact_gap", "contact_damping_f", "strain_rates")
                        # the State fields that are an array or a number as they are
 
 
@@ -251,7 +251,7 @@ class LeafSpring:
         keep_tangent(self.state, before, 1.0)
         self.state.f0 = ev["R"]
         self.state.contact_gap = ev["contact"].gap.copy()
-        self.state.contact_damping_f = s.energies(self.state, ev)[2]
+        _, _, self.state.contact_damping_f, self.state.strain_rates = s.energies(self.state, ev)
         self.state.outputs = s.outputs(self.state, ev)
         self.state.field_forces = (ev["local"], ev["length"])
 

@@ -24,8 +24,8 @@ from numba.experimental import structref
 from numba.extending import overload
 
 from .assembly import TANGENT, assemble_system
-from .energy import N_WORK, W_DAMPING, W_INPUT, W_NUMERICAL, damping_work, kinetic_energy, \
-    step_work, strain_energy
+from .energy import (N_WORK, W_DAMPING, W_INPUT, W_NUMERICAL, damping_work, kinetic_energy,
+                     step_work, strain_energy, strain_rates)
 from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
 from .outputs import (B_DAMPING, B_INPUT, B_KINETIC, B_NUMERICAL, B_STRAIN, B_SUBSTEPS, ENERGY,
@@ -42,7 +42,7 @@ from .substeps import local_error, substeps_wanted, transitions
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
 # the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
- C_ENERGY, C_WORK, C_GAP, C_DAMPING_F) = range(14)
+ C_ENERGY, C_WORK, C_GAP, C_DAMPING_F, C_RATES) = range(15)
 WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see assembly.TANGENT)
 
 
@@ -52,13 +52,14 @@ class CarriedLayout:
     ``local`` results (``local_shape``: beam (n_e, 3), modal (n_h, p)), their ``length``
     results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``), the
     cumulative work terms (``energy.N_WORK``: input, damping, numerical), the contacts'
-    gaps and damping forces (n_c,) (``energy.strain_energy``). ``offsets`` (15,) int: the
-    start of each part and the total length, for the kernels."""
+    gaps and damping forces (n_c,) (``energy.strain_energy``), the leaves' strain rates
+    (``local_shape``, ``energy.strain_rates``). ``offsets`` (16,) int: the start of each
+    part and the total length, for the kernels."""
 
     def __init__(self, n_all: int, n: int, n_c: int, n_out: int, local_shape: tuple):
         rows, cols = local_shape
         sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1, N_WORK,
-                 n_c, n_c)
+                 n_c, n_c, rows * cols)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         self._local_shape = (rows, cols)
@@ -72,6 +73,7 @@ class CarriedLayout:
         ``local_shape``, ``energy`` as a float)."""
         parts = [carried[s] for s in self._slices]
         parts[C_LOCAL] = parts[C_LOCAL].reshape(self._local_shape)
+        parts[C_RATES] = parts[C_RATES].reshape(self._local_shape)
         parts[C_ENERGY] = float(parts[C_ENERGY][0])
         return parts
 
@@ -242,10 +244,11 @@ def balance_outputs(out, work, T, V, substeps):
 
 @kernel
 def state_energies(ev, u, v, system, mass, contact_f, slider_f):
-    """(kinetic, strain energy (J), contact damping forces (n_c,)) of the evaluation ``ev``
-    at (u, v) with the committed stick forces (``energy.strain_energy``)."""
+    """(kinetic, strain energy (J), contact damping forces (n_c,), the leaves' strain
+    rates) of the evaluation ``ev`` at (u, v) with the committed stick forces
+    (``energy.strain_energy``, ``energy.strain_rates``)."""
     V, F_d = strain_energy(ev, u, system, contact_f, slider_f, system.friction_code)
-    return kinetic_energy(mass, v, system.n), V, F_d
+    return kinetic_energy(mass, v, system.n), V, F_d, strain_rates(system.leaves, u, v)
 
 
 @kernel
@@ -282,7 +285,7 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
 @kernel
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, piv, have_lu,
             constants, f, S, stick, elem, slider, layout, with_stiffness, local0, work0, gap0,
-            damping_f0):
+            damping_f0, rates0):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
     seat ramps to z_end (and x_end if prescribed): predictor, modified Newton
     (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
@@ -293,7 +296,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     committed friction history f, S, stick, elem (n_c,), slider [f, S, stick]; layout:
     the ``CarriedLayout.offsets``; local0 the leaves' local results at the start (flat),
     work0 the cumulative work terms, gap0 and damping_f0 (n_c,) the contacts' gaps and
-    damping forces there (``energy``). Plain arrays, not records, come in from Python: numba
+    damping forces there, rates0 the leaves' strain rates (flat) (``energy``). Plain arrays, not records, come in from Python: numba
     types a named tuple from Python field by field (tens of µs per step), an array in
     its fast path; inside, everything is a record. Returns a ``records.StepResult``: the
     carried vector (u, v, a, the new f0, du/dz, contact f and S, outputs, local results,
@@ -354,8 +357,13 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     # the energy balance (``energy``): each term from its own expression
     W_in, D = step_work(control, u0, v0, a0, f0, u, v, a, ev.R, n, quasi_static)
     V, F_d = strain_energy(ev, u, system, new.f, new.slider[0], system.friction_code)
-    W_d = 0.0 if quasi_static else damping_work(system, local0.reshape(ev.local.shape), ev.local,
-                                                u0, u, gap0, ev.gap, damping_f0, F_d, h)
+    rates = carried_part(carried, layout, C_RATES).reshape(ev.local.shape)
+    W_d = 0.0
+    if not quasi_static:
+        rates[:, :] = strain_rates(system.leaves, u, v)
+        W_d = damping_work(system, local0.reshape(ev.local.shape), ev.local,
+                           rates0.reshape(ev.local.shape), rates, u0, u, v0, v, gap0, ev.gap,
+                           damping_f0, F_d)
     work_terms = carried_part(carried, layout, C_WORK)
     work_terms[W_INPUT] = work0[W_INPUT] + W_in
     work_terms[W_DAMPING] = work0[W_DAMPING] + W_d
@@ -425,7 +433,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record)
                     history.f, history.S, history.stick, history.elem, history.slider, layout,
                     WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
                     carried_part(flat, layout, C_WORK), carried_part(flat, layout, C_GAP),
-                    carried_part(flat, layout, C_DAMPING_F))
+                    carried_part(flat, layout, C_DAMPING_F), carried_part(flat, layout, C_RATES))
         if r.status != CONVERGED or r.substeps > 1:
             return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
         flat, jac = r.carried, Jacobian(r.lu, r.piv, r.have_lu)

@@ -132,6 +132,7 @@ class State:
     work: np.ndarray = None  # (3,) cumulative input, damping and numerical work (J, ``energy``)
     contact_gap: np.ndarray = None        # (n_c,) gaps (m) and damping forces (N) of the
     contact_damping_f: np.ndarray = None  # contacts: the contact damping work's start values
+    strain_rates: np.ndarray = None  # the leaves' strain rates (``energy.strain_rates``)
 
 
 @dataclass
@@ -213,13 +214,13 @@ class CompiledStructure:
         ``state.work``, one sub-step)."""
         out = np.zeros(self.output_layout.size)
         write_outputs(ev["raw"], state.u, state.energy, self._output_spec, out)
-        T, V, _ = self.energies(state, ev)
+        T, V, _, _ = self.energies(state, ev)
         balance_outputs(out, state.work, T, V, 1.0)
         return out
 
     def energies(self, state, ev) -> tuple:
-        """(kinetic, strain energy (J), the contacts' damping forces (n_c,)) of the
-        evaluation ``ev`` at ``state`` (``energy.py``)."""
+        """(kinetic, strain energy (J), the contacts' damping forces (n_c,), the leaves'
+        strain rates) of the evaluation ``ev`` at ``state`` (``energy.py``)."""
         return state_energies(ev["raw"], state.u, state.v, self._system(state),
                               self._control[False].mass, state.contact_f, state.slider_f)
 
@@ -241,7 +242,7 @@ class CompiledStructure:
             state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
             quasi_static, lu, piv, have_lu, self._constants(state), *before,
             self._layout.offsets, with_stiffness, state.field_forces[0].ravel(), state.work,
-            state.contact_gap, state.contact_damping_f)
+            state.contact_gap, state.contact_damping_f, state.strain_rates.ravel())
         if r.status != CONVERGED:
             control = self._control[quasi_static]
             raise NotConverged(f"{NEWTON_FAILURES[r.status].format(control.max_iter)} (residual "
@@ -271,7 +272,7 @@ class CompiledStructure:
         return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
                                   state.contact_f, state.contact_S, state.outputs, local,
                                   length, state.energy, state.work, state.contact_gap,
-                                  state.contact_damping_f])
+                                  state.contact_damping_f, state.strain_rates])
 
     def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
                   stiffness) -> State:
@@ -279,8 +280,8 @@ class CompiledStructure:
         vector, time, the new friction history (``records.History``; f and S are the carried
         vector's), the ``records.Jacobian``, ``before`` the history the last step (of size
         h) started from; stiffness None if not computed."""
-        (u, v, a, f0, dudz, f, S, outputs, local, length, energy, work, gap,
-         damping_f) = self._layout.views(carried)
+        (u, v, a, f0, dudz, f, S, outputs, local, length, energy, work, gap, damping_f,
+         rates) = self._layout.views(carried)
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
@@ -295,7 +296,7 @@ class CompiledStructure:
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length), work=work, contact_gap=gap,
-                     contact_damping_f=damping_f)
+                     contact_damping_f=damping_f, strain_rates=rates)
 
     # ------------------------------------------------------------------ the kept Jacobian
     def jacobian_arrays(self, jacobian) -> tuple:

@@ -23,9 +23,9 @@ import numpy as np
 
 from .jit import callee
 
-ERROR_TOLERANCE = 2e-7     # m: local displacement error of a step
+ERROR_TOLERANCE = 3e-8     # m: local displacement error of a step
 EVENT_SUBSTEPS = 4         # sub-steps of a step with a stick-slip or open-close transition
-MAX_SUBSTEPS = 16
+MAX_SUBSTEPS = 64
 
 
 @dataclass(frozen=True)

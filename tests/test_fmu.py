@@ -142,6 +142,8 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
                 "friction.shackle.static", "friction.shackle.dynamic", "contact.stiffness",
                 "contact.exponent", "quasi_static", "seat_x_prescribed"}
     expected |= {f"stress.leaf[{i}]" for i in range(1, 5)} | {f"gauge[{i}]" for i in range(1, 4)}
+    expected |= {"energy.input", "energy.kinetic", "energy.strain", "energy.damping",
+                 "energy.numerical", "substeps"}    # the energy balance (issue 14)
     assert set(v) == expected
     units = {"z": "m", "vz": "m/s", "x": "m", "Fz": "N", "My": "N.m", "rear_eye.Fz": "N",
              "shackle.travel": "m", "stress.max": "Pa", "stress.leaf[2]": "Pa", "gauge[3]": "Pa",

@@ -131,4 +131,20 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
         Variable("seat_x_prescribed", "parameter", "fixed", "Boolean",
                  "the seat follows input x fore-aft (else it is free fore-aft)", start=False),
     ]
+    # the energy balance (docs/specification.md §4.8) and the sub-step count, after every
+    # other variable so that their value references stay as they were
+    v += [
+        out("energy.input", "energy_input", "J",
+            "work done on the spring at the seat and the eyes since the free shape"),
+        out("energy.kinetic", "energy_kinetic", "J", "kinetic energy of the leaves", min=0.0),
+        out("energy.strain", "energy_strain", "J",
+            "strain energy: leaves, contact penalty, stick springs, rear eye penalty", min=0.0),
+        out("energy.damping", "energy_damping", "J",
+            "work of the structural and contact damping since the free shape"),
+        out("energy.numerical", "energy_numerical", "J",
+            "numerical dissipation of the generalized-alpha integrator since the free shape"),
+        Variable("substeps", "output", "discrete", "Integer",
+                 "internal sub-steps of the last communication step (1: none)", min=1,
+                 key="substeps"),
+    ]
     return tuple(v)

@@ -1,0 +1,129 @@
+"""Time-step convergence of the dynamic stress runs (docs/time_step.md).
+
+For each case (frequency, amplitude) of ``leafspring stress taper-4leaf``: the peak von
+Mises stress after the ramp-in cycle and the loop energy of the last cycle (the work done
+at the seat over it, J) with uniform steps of 400·2^k steps per cycle (no sub-steps,
+``StepControl.off()``), with the default sub-stepping at 400 steps per cycle (the
+command's default), and sampled every 1 ms as an FMU master steps it (with and without
+sub-steps); the wall time and mean sub-steps of each. Writes docs/time_step.csv and
+docs/time_step.png and prints the rows as JSON.
+
+    python benchmarks/bench_time_step.py [--levels 6] [--out docs]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from leafspring_fmu import LeafSpring, rig
+from leafspring_fmu.substeps import StepControl
+
+CASES = [(1.0, 3e-3), (1.0, 9e-3), (3.0, 5e-3), (5.0, 3e-3), (5.0, 9e-3)]
+PRELOAD, CYCLES, SPC = 50.03e-3, 3, 400
+FMU_STEP = 1e-3
+
+
+def fmu_samples(frequency, amplitude, dt=FMU_STEP):
+    """``rig.sine_excitation``'s motion sampled every dt (s), as an FMU master steps it."""
+    t = np.arange(0.0, (CYCLES + 0.25) / frequency + 1e-12, dt)
+    phase = frequency * t
+    envelope = np.where(phase < 1.0, 0.5 * (1.0 - np.cos(np.pi * phase)), 1.0)
+    return t, PRELOAD + amplitude * envelope * np.sin(2.0 * np.pi * phase)
+
+
+def measure(spring, frequency, amplitude, t, z) -> dict:
+    """Peak stress (MPa, after the first cycle), loop energy of the last cycle (J), mean
+    sub-steps per step and wall time (s) of the run of z(t) after the preload."""
+    spring.reset()
+    spring.quasi_static([0.0, PRELOAD], increment=2e-3)
+    start = time.perf_counter()
+    r = spring.dynamic(t, z)
+    wall = time.perf_counter() - start
+    settled = r.t >= 1.0 / frequency
+    last = int(np.argmin(np.abs(r.t - (r.t[-1] - 1.0 / frequency))))
+    return {"peak_MPa": float(r.stress_max[settled].max()) / 1e6,
+            "loop_energy_J": float(r.energy_input[-1] - r.energy_input[last]),
+            "substeps_mean": float(np.mean(r.substeps[1:])), "wall_s": wall,
+            "steps": len(t) - 1}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--levels", type=int, default=6, help="uniform refinements 400·2^k, k < levels")
+    parser.add_argument("--out", type=Path, default=Path("docs"))
+    args = parser.parse_args(argv)
+    uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
+    adaptive = LeafSpring("taper-4leaf")
+    rows = []
+    for f, a in CASES:
+        for k in range(args.levels):
+            spc = SPC * 2 ** k
+            t, z = rig.sine_excitation(PRELOAD, a, f, CYCLES, spc)
+            try:
+                m = measure(uniform, f, a, t, z)
+            except Exception as exc:                       # noqa: BLE001 (reported)
+                m = {"peak_MPa": float("nan"), "loop_energy_J": float("nan"),
+                     "substeps_mean": 1.0, "wall_s": float("nan"), "steps": len(t) - 1,
+                     "failure": str(exc)[:120]}
+            rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "uniform",
+                         "step_s": 1.0 / (f * spc), **m})
+        t, z = rig.sine_excitation(PRELOAD, a, f, CYCLES, SPC)
+        rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "sub-stepped",
+                     "step_s": 1.0 / (f * SPC), **measure(adaptive, f, a, t, z)})
+        t, z = fmu_samples(f, a)
+        rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "fmu 1 ms",
+                     "step_s": FMU_STEP, **measure(uniform, f, a, t, z)})
+        rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "fmu 1 ms sub-stepped",
+                     "step_s": FMU_STEP, **measure(adaptive, f, a, t, z)})
+        print(json.dumps(rows[-args.levels - 3:]), flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    keys = ["frequency_Hz", "amplitude_mm", "run", "step_s", "peak_MPa", "loop_energy_J",
+            "substeps_mean", "steps", "wall_s"]
+    with open(args.out / "time_step.csv", "w", encoding="utf-8") as fh:
+        fh.write(",".join(keys) + "\n")
+        for r in rows:
+            fh.write(",".join(str(r[k]) if isinstance(r[k], str) else f"{r[k]:.7g}" for k in keys) + "\n")
+    figure(rows, args.out / "time_step.png")
+    return 0
+
+
+def figure(rows, path) -> None:
+    """Peak stress and loop energy against the step size, one line per case; the
+    sub-stepped and FMU runs as markers at their nominal step."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    markers = {"sub-stepped": "*", "fmu 1 ms": "x", "fmu 1 ms sub-stepped": "P"}
+    for i, (f, a) in enumerate(CASES):
+        color = f"C{i}"
+        label = f"{f:g} Hz ±{a * 1e3:g} mm"
+        case = [r for r in rows if r["frequency_Hz"] == f and r["amplitude_mm"] == a * 1e3]
+        uni = [r for r in case if r["run"] == "uniform"]
+        for ax, key in zip(axes, ("peak_MPa", "loop_energy_J")):
+            ax.semilogx([r["step_s"] for r in uni], [r[key] for r in uni], "o-", color=color,
+                        label=label + " uniform")
+            for r in case:
+                if r["run"] in markers:
+                    ax.semilogx(r["step_s"], r[key], markers[r["run"]], color=color, ms=10,
+                                mfc="none" if r["run"] == "fmu 1 ms" else color)
+    axes[0].set_ylabel("peak von Mises stress after the first cycle (MPa)")
+    axes[1].set_ylabel("loop energy of the last cycle (J)")
+    for ax in axes:
+        ax.set_xlabel("step size (s)")
+        ax.invert_xaxis()
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, title="lines: uniform; * sub-stepped at 400/cycle; x FMU 1 ms; "
+                   "+ FMU 1 ms sub-stepped", title_fontsize=7)
+    fig.suptitle("taper-4leaf about 50.03 mm: convergence with the time step")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -8,7 +8,7 @@ command's default), and sampled every 1 ms as an FMU master steps it (with and w
 sub-steps); the wall time and mean sub-steps of each. Writes docs/time_step.csv and
 docs/time_step.png and prints the rows as JSON.
 
-    python benchmarks/bench_time_step.py [--levels 6] [--out docs]
+    python benchmarks/bench_time_step.py [--levels 7] [--out docs] [--figure-only]
 """
 from __future__ import annotations
 
@@ -53,9 +53,14 @@ def measure(spring, frequency, amplitude, t, z) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--levels", type=int, default=6, help="uniform refinements 400·2^k, k < levels")
+    parser.add_argument("--levels", type=int, default=7, help="uniform refinements 400·2^k, k < levels")
     parser.add_argument("--out", type=Path, default=Path("docs"))
+    parser.add_argument("--figure-only", action="store_true",
+                        help="redraw the figure from the CSV in --out, run nothing")
     args = parser.parse_args(argv)
+    if args.figure_only:
+        figure(read_rows(args.out / "time_step.csv"), args.out / "time_step.png")
+        return 0
     uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
     adaptive = LeafSpring("taper-4leaf")
     rows = []
@@ -91,13 +96,21 @@ def main(argv=None) -> int:
     return 0
 
 
+def read_rows(path) -> list:
+    """The rows of a time_step.csv (numbers as floats)."""
+    lines = Path(path).read_text(encoding="utf-8").splitlines()
+    keys = lines[0].split(",")
+    return [{k: (v if k == "run" else float(v)) for k, v in zip(keys, line.split(","))}
+            for line in lines[1:]]
+
+
 def figure(rows, path) -> None:
     """Peak stress and loop energy against the step size, one line per case; the
     sub-stepped and FMU runs as markers at their nominal step."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6))
     markers = {"sub-stepped": "*", "fmu 1 ms": "x", "fmu 1 ms sub-stepped": "P"}
     for i, (f, a) in enumerate(CASES):
         color = f"C{i}"
@@ -117,10 +130,12 @@ def figure(rows, path) -> None:
         ax.set_xlabel("step size (s)")
         ax.invert_xaxis()
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7, title="lines: uniform; * sub-stepped at 400/cycle; x FMU 1 ms; "
-                   "+ FMU 1 ms sub-stepped", title_fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=8,
+               title="lines: uniform steps; * sub-stepped at 400 steps/cycle; x FMU at 1 ms; "
+                     "+ FMU at 1 ms sub-stepped", title_fontsize=8)
     fig.suptitle("taper-4leaf about 50.03 mm: convergence with the time step")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

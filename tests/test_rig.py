@@ -245,18 +245,33 @@ def test_friction_off_leaves_no_loop(paper_run):
         assert r_off["dynamic_rate_N_per_mm"] < r["dynamic_rate_N_per_mm"]
 
 
-def test_max_dynamic_stress_grows_with_amplitude_and_frequency_more_with_amplitude(paper_run):
+def test_max_dynamic_stress_grows_with_amplitude_more_than_with_frequency(paper_run):
     _, s = paper_run
     peak = {(r["frequency_Hz"], r["amplitude_mm"]): r["max_von_mises_MPa"] for r in s["dynamic_stress"]}
     for f in (1, 3, 5):
         assert peak[f, 3] < peak[f, 5] < peak[f, 9], f
-    # Frequency raises the peak through the vibration superposed on the quasi-static
-    # crest (~1 % at 5 Hz); neighbouring frequencies differ by less than that ringing,
-    # so the order is asserted between the slowest and the fastest run only.
-    for a in (3, 5, 9):
-        assert peak[1, a] < peak[5, a], a
+    # The frequency effect is within the discretisation error of the peak (±1 %, the
+    # leaves' stick-slip ringing: docs/time_step.md); its sign is not asserted here but
+    # the convergence of the peak with the step is (the next test).
     t = s["trends"]
-    assert t["stress_amplitude_effect_MPa"] > t["stress_frequency_effect_MPa"] > 0
+    assert t["stress_amplitude_effect_MPa"] > abs(t["stress_frequency_effect_MPa"])
+
+
+def test_peak_dynamic_stress_converges_with_the_time_step():
+    # The case the step moved most: 5 Hz, ±3 mm about 50.03 mm (the stress
+    # command's run). Uniform steps 16x and 32x finer than the default agree within 0.5 %
+    # (the step-converged peak), and the default 400 steps per cycle with the sub-steps
+    # of substeps.py is within 0.5 % of it (without them it is 1.5 % low, docs/time_step.md).
+    from leafspring_fmu import LeafSpring
+    from leafspring_fmu.substeps import StepControl
+    preload, f, a = 50.03e-3, 5.0, 3e-3
+    uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
+    fine, finer = (rig.dynamic_stress(uniform, preload, f, a, 3, spc).max_von_mises
+                   for spc in (6400, 12800))
+    assert fine == pytest.approx(finer, rel=5e-3)
+    default = rig.dynamic_stress(LeafSpring("taper-4leaf"), preload, f, a, 3, 400)
+    assert default.max_von_mises == pytest.approx(finer, rel=5e-3)
+    assert default.result.substeps.max() > 1
 
 
 def test_max_stress_sits_beside_the_clamp_not_at_the_eyes(paper_run):

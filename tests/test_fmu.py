@@ -143,7 +143,8 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
                 "contact.exponent", "quasi_static", "seat_x_prescribed"}
     expected |= {f"stress.leaf[{i}]" for i in range(1, 5)} | {f"gauge[{i}]" for i in range(1, 4)}
     expected |= {"energy.input", "energy.kinetic", "energy.strain", "energy.damping",
-                 "energy.numerical", "substeps"}    # the energy balance (issue 14)
+                 "energy.numerical", "substeps", "substeps.tolerance",
+                 "substeps.max"}    # the energy balance and the sub-steps (issue 14)
     assert set(v) == expected
     units = {"z": "m", "vz": "m/s", "x": "m", "Fz": "N", "My": "N.m", "rear_eye.Fz": "N",
              "shackle.travel": "m", "stress.max": "Pa", "stress.leaf[2]": "Pa", "gauge[3]": "Pa",
@@ -743,3 +744,37 @@ def test_docs_c_host_without_python_of_its_own(fmu, tmp_path):
     for _ in range(3):
         fz = ref.step(H, 0.02)["Fz"]
     assert_close([float(lines[-2])], [fz])
+
+
+# ---------------------------------------------------------------- energy balance, sub-steps
+
+ENERGY = ["energy.input", "energy.kinetic", "energy.strain", "energy.dissipated",
+          "energy.damping", "energy.numerical"]
+
+
+def test_fmu_reports_the_energy_balance_and_its_substeps_as_the_api(fmu):
+    # 12 Hz ±5 mm at 1 ms about 35 mm: the same terms and sub-step counts as
+    # LeafSpring.dynamic, a balance that closes, and substeps.max = 1 takes every step whole
+    t, z = sine_path(z0=0.035, amplitude=5e-3, frequency=12.0, n=60)
+    ref = dynamic_reference("taper-4leaf", t, z)
+    rows, substeps = {}, {}
+    for most in (64, 1):
+        inst = Instance(fmu, f"energy{most}")
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.enterInitializationMode()
+        inst.fmu.setInteger([inst.vr["substeps.max"]], [most])
+        inst.set({"z": z[0]})
+        inst.fmu.exitInitializationMode()
+        rows[most], substeps[most] = [inst.get(ENERGY)], [inst.fmu.getInteger([inst.vr["substeps"]])[0]]
+        for k in range(1, len(t)):
+            assert inst.step({"z": z[k], "vz": 0.0}) == 0
+            rows[most].append(inst.get(ENERGY))
+            substeps[most].append(inst.fmu.getInteger([inst.vr["substeps"]])[0])
+        inst.free()
+    got = np.array(rows[64])
+    for j, name in enumerate(ENERGY):
+        assert_close(got[:, j], reference(ref, name.replace(".", "_")))
+    np.testing.assert_array_equal(substeps[64], ref.substeps)
+    assert max(substeps[64]) > 1 and set(substeps[1]) == {1}
+    W = got[-1, 0] - got[0, 0]
+    assert abs(W - np.sum(got[-1, 1:] - got[0, 1:])) < 0.01 * abs(W)

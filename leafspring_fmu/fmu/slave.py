@@ -287,7 +287,8 @@ class LeafSpringSlave(Fmi2Slave):
         problems = self._parameter_problems() + seat_problems(self.design, v["z"], "z")
         if not problems:
             try:
-                spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])))
+                spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])),
+                                          self._step_control(v))
                 spring.set_parameters(**self._model_parameters())
                 if v["z"] != 0.0:
                     spring.preload(v["z"])
@@ -326,9 +327,19 @@ class LeafSpringSlave(Fmi2Slave):
         _warmed_up.append(report)
         self.log(report.message(), Fmi2Status.warning if report.problems else Fmi2Status.ok)
 
-    def _new_spring(self, options):
+    @staticmethod
+    def _step_control(values):
+        """The ``substeps.StepControl`` of the parameters ``substeps.tolerance`` and
+        ``substeps.max`` in ``values`` (ValueError naming a bad one)."""
+        from ..substeps import EVENT_SUBSTEPS, StepControl
+        most = int(values["substeps.max"])
+        return StepControl(tolerance=float(values["substeps.tolerance"]),
+                           event_substeps=min(EVENT_SUBSTEPS, max(most, 1)), max_substeps=most)
+
+    def _new_spring(self, options, step_control):
         """A LeafSpring of this design and fidelity; options = (quasi_static,
-        seat_x_prescribed). Modal: the reduced leaves of this FMU's resources."""
+        seat_x_prescribed), step_control its ``substeps.StepControl``. Modal: the reduced
+        leaves of this FMU's resources."""
         from ..model import LeafSpring   # lazy: the build needs no model
         self._warm_up_once()
         quasi_static, seat_x_prescribed = options
@@ -336,7 +347,7 @@ class LeafSpringSlave(Fmi2Slave):
         if self.fidelity == "modal":
             extra["reduced_body"] = Path(self.resources) / REDUCED_BODY_FILE
         return LeafSpring(self.design, quasi_static=quasi_static, seat_x_prescribed=seat_x_prescribed,
-                          fidelity=self.fidelity, **extra)
+                          fidelity=self.fidelity, step_control=step_control, **extra)
 
     @functools.cached_property
     def _no_outputs(self):
@@ -413,8 +424,14 @@ class LeafSpringSlave(Fmi2Slave):
         spring, options = None, None
         if arrays["fmu.has_model"]:
             options = (bool(arrays["fmu.quasi_static"]), bool(arrays["fmu.seat_x_prescribed"]))
+            values = {name: arrays[f"value.{name}"].item() for name in self._value_variables}
+            try:
+                control = self._step_control(values)
+            except ValueError as exc:
+                raise StateError(f"value: {exc}") from None
             spring = (self._spring if self._spring is not None and self._options == options
-                      else self._new_spring(options))
+                      and self._spring.integrator.step_control == control
+                      else self._new_spring(options, control))
             try:
                 spring.set_state_arrays({name[len(MODEL):]: a for name, a in arrays.items()
                                          if name.startswith(MODEL)})

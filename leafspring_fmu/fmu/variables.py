@@ -12,6 +12,7 @@ from typing import Optional, Union
 
 from ..design import Design
 from ..limits import CONTACT_EXPONENT_RANGE, MU_RANGE, PARAMETER_BOUNDS, seat_travel
+from ..substeps import ERROR_TOLERANCE, MAX_SUBSTEPS
 
 
 @dataclass(frozen=True)
@@ -146,5 +147,12 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
         Variable("substeps", "output", "discrete", "Integer",
                  "internal sub-steps of the last communication step (1: none)", min=1,
                  key="substeps"),
+        Variable("substeps.tolerance", "parameter", "fixed", "Real",
+                 "local error (m) above which a step is taken again in sub-steps; stick-slip "
+                 "and open-close transitions are sub-stepped too (docs/time_step.md)",
+                 "m", min=0.0, start=ERROR_TOLERANCE),
+        Variable("substeps.max", "parameter", "fixed", "Integer",
+                 "most sub-steps of a communication step (1: none, every step whole: the "
+                 "cost of one step, the error of the step size)", min=1, start=MAX_SUBSTEPS),
     ]
     return tuple(v)

@@ -52,12 +52,14 @@ def _beam_section_energy(leaves, local0, local1):
         k11, k12, k21, k22 = (leaves.kb[e, 0, 0], leaves.kb[e, 0, 1], leaves.kb[e, 1, 0],
                               leaves.kb[e, 1, 1])
         det = k11 * k22 - k12 * k21
-        a0, b0 = local0[e, 1], local0[e, 2]
-        a1, b1 = local1[e, 1], local1[e, 2]
-        # rotations of σ1's moments: K_b⁻¹ [a1, b1]
-        r1 = (k22 * a1 - k12 * b1) / det
-        r2 = (-k21 * a1 + k11 * b1) / det
-        total += 0.5 * (local0[e, 0] * local1[e, 0] * l0 / leaves.EA[e] + a0 * r1 + b0 * r2)
+        total += 0.5 * local0[e, 0] * local1[e, 0] * l0 / leaves.EA[e]
+        if det != 0.0:                  # (a pinned link has no bending stiffness, no moments)
+            a0, b0 = local0[e, 1], local0[e, 2]
+            a1, b1 = local1[e, 1], local1[e, 2]
+            # rotations of σ1's moments: K_b⁻¹ [a1, b1]
+            r1 = (k22 * a1 - k12 * b1) / det
+            r2 = (-k21 * a1 + k11 * b1) / det
+            total += 0.5 * (a0 * r1 + b0 * r2)
     return total
 
 

@@ -81,3 +81,16 @@ def test_modal_fidelity_closes_the_balance_too(tmp_path):
     W, d = changes(r)
     assert d["energy_dissipated"] > 0.1 * W
     assert abs(W - sum(d.values())) < 0.01 * W
+
+
+def test_shackle_link_strain_energy_takes_the_seat_work_without_friction():
+    # the swinging shackle (a pinned axial link, no bending stiffness), friction off:
+    # every joule done at the seat is strain energy (leaves, link, contacts)
+    from dataclasses import replace
+    base = LeafSpring("taper-4leaf").design
+    design = replace(base, mounting=replace(base.mounting, rear="shackle", shackle_length=0.12))
+    spring = LeafSpring(design)
+    rig.frictionless(spring)
+    r = spring.quasi_static([0.08], increment=2e-3)
+    assert r.energy_dissipated[-1] == 0.0
+    assert r.energy_strain[-1] == pytest.approx(r.energy_input[-1], rel=1e-3)

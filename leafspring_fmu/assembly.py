@@ -3,9 +3,12 @@
 Every nodal DOF points into one vector ``u`` of length ``n_all``: first the unknowns
 (``n_unknown``, numbered along x across all leaves so that the Jacobian is banded),
 then the known DOFs (prescribed seat motion and the supports, one slot each, so their
-reactions can be read off the assembled internal force). The clamp-edge nodes of all
-half-leaves share the seat's x and z DOFs (the U-bolt clamp is rigid and the seat does
-not rotate).
+reactions can be read off the assembled internal force). The U-bolt clamp is rigid and
+tied to the seat: the clamp nodes of all half-leaves take the seat's rotation slot, and
+their x and z are known slots of their own that ``fill_clamp`` sets from the seat's
+x, z and rotation (a rigid rotation about the seat point) before every evaluation; what
+an element puts into such a slot belongs to the seat (``DofMap.scatter_of``: the
+tangent goes straight to the seat's DOFs, ``fold_clamp`` moves the residual).
 """
 from __future__ import annotations
 
@@ -42,6 +45,10 @@ class DofMap:
     kl: int                    # band half-widths (symmetric pattern)
     reach: np.ndarray = None   # (n_unknown,) last row (= column) column (= row) k of the LU
                                # factors without pivoting reaches, fill included
+    seat_theta: int = -1       # the seat's rotation slot (known; counter-clockwise in x–z)
+    clamp_slots: np.ndarray = None  # (n_clamp, 2) the clamp nodes' own x, z slots (known)
+    scatter_of: np.ndarray = None   # (n_all,) where a DOF's force and tangent belong: itself,
+                                    # or the seat's x / z for a clamp slot
 
     @property
     def known(self) -> slice:
@@ -67,17 +74,19 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
              if status[i, j] == 0]
     if not seat_x_prescribed:
         items.append(((0.0, -1, 0), (SEAT_X,)))
-    node_dofs, _, n_unknown, nxt, seat_x, seat_z = number_dofs(n_node, items, clamp,
-                                                               seat_x_prescribed)
+    node_dofs, _, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
+        n_node, items, clamp, seat_x_prescribed)
+    scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
     # bandwidth over elements and all candidate contact element sets
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6)]
     for c in range(len(mesh.contact_slave)):
         nodes = np.concatenate([[mesh.contact_slave[c]], mesh.conn[contact_elems[c]].ravel()])
         blocks.append(node_dofs[nodes].reshape(1, -1))
-    kl, reach = envelope(blocks, n_unknown)
+    kl, reach = envelope([scatter_of[b] for b in blocks], n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
-                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach)
+                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach,
+                  seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
 
 
 NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``number_dofs`` is
@@ -86,13 +95,14 @@ NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``numb
 def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     """Number the DOFs of a structure (both fidelities): the unknowns first, in the order
     of their sort keys (along x, so that the Jacobian is banded), then the seat's z (and
-    x if prescribed), then one known slot for every other nodal DOF; the clamp nodes'
-    x and z are the seat's (the U-bolt clamp is rigid and the seat does not rotate).
+    x if prescribed) and rotation, then one known slot for every other nodal DOF; the
+    clamp nodes' rotation is the seat's, their x and z known slots of their own
+    (``fill_clamp``: the U-bolt clamp is rigid and turns with the seat).
 
     unknowns: (sort key, what) with what = (NODE, node, dof) | (EXTRA, *key) for a DOF
     that is not a node's (a modal amplitude) | (SEAT_X,) (free fore-aft seat).
     Returns (node_dofs (n_node, 3), {key: index} of the EXTRA unknowns, n_unknown, n_all,
-    seat_x, seat_z)."""
+    seat_x, seat_z, seat_theta, the clamp nodes' x and z slots (n_clamp, 2))."""
     node_dofs = np.full((n_node, 3), -1, dtype=int)
     extra, seat_x = {}, -1
     ordered = sorted(unknowns, key=lambda item: item[0])
@@ -110,14 +120,25 @@ def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     if seat_x_prescribed:
         seat_x = nxt
         nxt += 1
-    node_dofs[clamp, 0] = seat_x
-    node_dofs[clamp, 1] = seat_z
+    seat_theta = nxt
+    nxt += 1
+    node_dofs[clamp, 2] = seat_theta
     for i in range(n_node):
         for j in range(3):
             if node_dofs[i, j] < 0:
                 node_dofs[i, j] = nxt
                 nxt += 1
-    return node_dofs, extra, n_unknown, nxt, seat_x, seat_z
+    slots = node_dofs[np.asarray(clamp, dtype=int), :2].reshape(-1, 2).astype(np.int64)
+    return node_dofs, extra, n_unknown, nxt, seat_x, seat_z, seat_theta, slots
+
+
+def clamp_scatter(n_all: int, slots: np.ndarray, seat_x: int, seat_z: int) -> np.ndarray:
+    """``DofMap.scatter_of``: every DOF its own, but the clamp nodes' x and z slots
+    ``slots`` (n_clamp, 2), whose forces and tangents are the seat's x and z."""
+    scatter_of = np.arange(n_all)
+    scatter_of[slots[:, 0]] = seat_x
+    scatter_of[slots[:, 1]] = seat_z
+    return scatter_of
 
 
 def envelope(blocks, n_unknown: int) -> tuple:
@@ -153,12 +174,13 @@ class BandedAssembler:
         self._targets = {}
 
     def targets(self, dofs: np.ndarray) -> np.ndarray:
-        """``scatter_targets`` of blocks on ``dofs`` (m, p), cached by their DOFs."""
+        """``scatter_targets`` of blocks on ``dofs`` (m, p), cached by their DOFs; a clamp
+        slot's entries go to the seat's DOF (``DofMap.scatter_of``)."""
         key = (dofs.shape, dofs.tobytes())
         found = self._targets.get(key)
         if found is None:
-            found = self._targets[key] = scatter_targets(dofs, self.n, self.kl, self.ku,
-                                                         self.n_known)
+            found = self._targets[key] = scatter_targets(self.dofs.scatter_of[dofs], self.n,
+                                                         self.kl, self.ku, self.n_known)
         return found
 
     def assemble(self, blocks):
@@ -244,6 +266,36 @@ def _leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
     return {BeamLeaves: _beam_leaf_forces, ModalLeaves: _modal_leaf_forces}.get(kind)
 
 
+@callee
+def fill_clamp(u, v, clamp):
+    """Set the clamp nodes' x and z slots of u and v (n_all,) in place from the seat's x,
+    z and rotation θ (counter-clockwise): the rigid clamp turned by θ about the seat point,
+    Δ = (R(θ) − I)·arm, and its rate θ̇·R'(θ)·arm."""
+    ix, iz, it = clamp.seat[0], clamp.seat[1], clamp.seat[2]
+    c, s = np.cos(u[it]), np.sin(u[it])
+    w = v[it]
+    for k in range(clamp.slots.shape[0]):
+        rx, rz = clamp.arm[k, 0], clamp.arm[k, 1]
+        sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
+        u[sx] = u[ix] + (c - 1.0) * rx - s * rz
+        u[sz] = u[iz] + s * rx + (c - 1.0) * rz
+        v[sx] = v[ix] - w * (s * rx + c * rz)
+        v[sz] = v[iz] + w * (c * rx - s * rz)
+
+
+@callee
+def fold_clamp(R, clamp):
+    """Move the forces in the clamp nodes' x and z slots of R (n_all,) to the seat's x
+    and z (in place): the clamp is rigid, its slots are the seat's."""
+    ix, iz = clamp.seat[0], clamp.seat[1]
+    for k in range(clamp.slots.shape[0]):
+        sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
+        R[ix] += R[sx]
+        R[iz] += R[sz]
+        R[sx] = 0.0
+        R[sz] = 0.0
+
+
 @kernel
 def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
@@ -252,8 +304,10 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     the contacts, their laws, the slider); history: ``records.History``, the committed
     friction history. c_factor = ∂u̇/∂u of the integrator (0 quasi-statically). Without
     ``with_tangent`` only the residual is assembled (band and couplings stay zero, and
-    cost nothing). Returns a ``records.Evaluation``.
+    cost nothing). The clamp slots of u and v are set from the seat first
+    (``fill_clamp``, in place). Returns a ``records.Evaluation``.
     """
+    fill_clamp(u, v, system.clamp)
     n, kl, ku, nk = system.n, system.kl, system.ku, system.n_known
     beta_d, law = system.beta_d, system.law
     n_all = u.shape[0]
@@ -297,5 +351,6 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
             law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor)
         _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2),
                         system.slider.targets, R, buf, with_tangent)
+    fold_clamp(R, system.clamp)
     return Evaluation(R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
                       s_ft, s_S, s_stick, s_N)

@@ -64,7 +64,7 @@ class BeamStructure(CompiledStructure):
         n_u = self.dofs.n_unknown
         mass = np.zeros(self.dofs.n_all)
         for j, m in ((0, mesh.mass_node), (1, mesh.mass_node), (2, mesh.inertia_node)):
-            np.add.at(mass, nd[:mesh.n_node, j], m)
+            np.add.at(mass, self.dofs.scatter_of[nd[:mesh.n_node, j]], m)
         self._mass = mass[:n_u]
         self.stress = StressRecovery(d, mesh)
         lowest = len(d.leaves) - 1
@@ -73,6 +73,7 @@ class BeamStructure(CompiledStructure):
         # outputs: support DOFs, My from the clamp-edge element ends, stresses
         clamp_elems = np.array([elems[0] for elems in mesh.half_elems])
         clamp_nodes = mesh.conn[clamp_elems, 0]
+        self._clamp_arm = mesh.X0[mesh.clamp_nodes] - seat_point0
         self._output_spec = BeamOutputs(self.support_index, clamp_elems, mesh.X0[clamp_nodes],
                                         nd[clamp_nodes], seat_point0, self.stress.stations,
                                         self.stress.gauge_data)
@@ -122,7 +123,7 @@ class BeamStructure(CompiledStructure):
             contacts = Contacts(X0c, offc, dofs_c, arc0, len0, self._contact_side,
                                 self.asm.targets(dofs_c))
             system = self._systems[key] = make_system(self, self._leaves, self._link, contacts,
-                                                      self._slider)
+                                                      self._slider, self._clamp_arm)
         return system
 
     def _constants(self, state):

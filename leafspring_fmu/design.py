@@ -6,13 +6,15 @@ its value and the allowed range. Everything past this module is SI (m, N, Pa, kg
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Optional
 
 from .errors import DesignError
-from .limits import CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, friction_order_problems
+from .limits import (CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, WINDUP_LIMIT_DEG,
+                     friction_order_problems)
 
 DESIGNS_DIR = Path(__file__).with_name("designs")
 MM = 1e-3
@@ -139,6 +141,7 @@ class Design:
     elements_per_half_leaf: int = 12
     jounce_limit: float = 0.2        # m, largest compression the spring accepts
     rebound_limit: float = 0.1       # m, largest extension below the free shape
+    windup_limit: float = math.radians(WINDUP_LIMIT_DEG)   # rad, largest seat rotation |θ|
     gauges: tuple[Gauge, ...] = ()
     source: Optional[str] = None
 
@@ -333,10 +336,12 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
     n_el = r.number(me, "mesh", "elements_per_half_leaf", 12, 2, 400, integer=True)
 
     tr = _table(doc, "travel", p)
-    r.unknown(tr, "travel", {"jounce_limit_mm", "rebound_limit_mm"})
+    r.unknown(tr, "travel", {"jounce_limit_mm", "rebound_limit_mm", "windup_limit_deg"})
     default_jounce = max(200.0, 1.6 * geometry.camber / MM) if geometry.camber == geometry.camber else 200.0
     jounce = r.number(tr, "travel", "jounce_limit_mm", default_jounce, 0.0, 2000.0, lo_open=True) * MM
     rebound = r.number(tr, "travel", "rebound_limit_mm", 100.0, 0.0, 2000.0) * MM
+    windup = math.radians(r.number(tr, "travel", "windup_limit_deg", WINDUP_LIMIT_DEG, 0.0, 45.0,
+                                   lo_open=True))
 
     gauges = []
     raw_gauges = doc.get("gauge", [])
@@ -363,7 +368,7 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
     return Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
                   material=material, geometry=geometry, mounting=mounting, contact=contact,
                   friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
-                  rebound_limit=rebound, gauges=tuple(gauges), source=source)
+                  rebound_limit=rebound, windup_limit=windup, gauges=tuple(gauges), source=source)
 
 
 def builtin_designs() -> list[str]:

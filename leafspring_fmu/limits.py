@@ -24,6 +24,8 @@ PARAMETER_BOUNDS = {
     "contact_exponent": ("contact.exponent", *CONTACT_EXPONENT_RANGE, False, ""),
 }
 TRAVEL = "design travel: the rebound and jounce limits"
+WINDUP_LIMIT_DEG = 6.0      # [travel] windup_limit_deg of a design that does not set it
+WINDUP = "design travel: windup_limit_deg"
 
 
 def _fmt(x: float) -> str:
@@ -81,3 +83,22 @@ def parameter_problems(values: Mapping[str, float], names: Optional[Mapping[str,
             problems.append(problem)
     problems += friction_order_problems(values)
     return problems
+
+
+def seat_rotation_range(design) -> tuple[float, float]:
+    """The seat rotations θ (rad, ISO 8855 pitch sign) the spring of ``design`` accepts:
+    [−windup_limit, windup_limit]."""
+    return -design.windup_limit, design.windup_limit
+
+
+def seat_rotation_problems(design, theta: float, name: str = "seat rotation theta",
+                           detail: str = "") -> list:
+    """[the problem of seat rotation ``theta`` (rad)] (not finite, or beyond the design's
+    wind-up limit) or []; ``detail`` is written after the value."""
+    if not math.isfinite(theta):
+        return [f"{name} = {theta!r} rad{detail}: must be finite"]
+    lo, hi = seat_rotation_range(design)
+    if lo <= theta <= hi:
+        return []
+    return [f"{name} = {theta!r} rad ({math.degrees(theta):.4g} deg){detail}: allowed range "
+            f"[{lo:.6g}, {hi:.6g}] rad (±{math.degrees(hi):g} deg, {WINDUP})"]

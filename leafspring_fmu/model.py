@@ -25,13 +25,15 @@ import numpy as np
 from .beam_structure import BeamStructure
 from .design import Design, load_design
 from .errors import ConvergenceError, DesignError
-from .limits import FRICTION_PARAMETERS, parameter_problems, seat_problems, seat_travel
+from .limits import (FRICTION_PARAMETERS, parameter_problems, seat_problems, seat_rotation_problems,
+                     seat_rotation_range, seat_travel)
 from .outputs import SCALAR_OUTPUTS, UNITS, OutputLayout   # noqa: F401  (public here too)
 from .solver import GeneralizedAlpha
 from .structure import (MAX_CUTS, FrictionHistory, NotConverged, State, commit, keep_tangent,
                         range_problems)
 
 FIDELITIES = ("beam", "modal")
+RIG_ARM = 0.1        # m: a quasi-static rotation path is taken at rig_rate / RIG_ARM (rad/s)
 
 
 def make_structure(fidelity: str, design: Design, integrator, seat_x_prescribed: bool, **options):
@@ -95,7 +97,7 @@ class _Recorder:
         self.spring = spring
         n_c = spring.structure.n_contacts
         self.vectors = np.empty((n, spring.output_layout.size))
-        self.stiffness, self.t, self.z, self.x = (np.empty(n) for _ in range(4))
+        self.stiffness, self.t, self.z, self.x, self.theta = (np.empty(n) for _ in range(5))
         self.slip, self.friction = np.empty((n, n_c)), np.empty((n, n_c))
         self.stick = np.empty((n, n_c), dtype=bool)
 
@@ -112,6 +114,7 @@ class _Recorder:
         self.vectors[k] = st.outputs
         self.stiffness[k] = stiffness_of(spring.structure, st)
         self.t[k], self.z[k], self.x[k] = st.t, st.u[spring.dofs.seat_z], st.u[spring.dofs.seat_x]
+        self.theta[k] = 0.0 - st.u[spring.dofs.seat_theta]
         self.slip[k], self.stick[k], self.friction[k] = st.contact_S, st.contact_stick, st.contact_f
 
     def result(self, t=None, z=None) -> "Result":
@@ -120,7 +123,8 @@ class _Recorder:
         data["stiffness"] = self.stiffness
         return Result(t=self.t if t is None else t, z=self.z if z is None else z, x=self.x,
                       data=data, field=self.spring.stress_field(),
-                      contacts={"slip_m": self.slip, "stick": self.stick, "friction_N": self.friction})
+                      contacts={"slip_m": self.slip, "stick": self.stick, "friction_N": self.friction},
+                      theta=self.theta)
 
 
 @dataclass
@@ -132,6 +136,7 @@ class Result:
     data: dict
     field: object = None
     contacts: dict = None
+    theta: np.ndarray = None     # seat rotation (rad, ISO 8855 pitch: + = front of the seat down)
 
     def __getattr__(self, name):
         data = self.__dict__.get("data", {})
@@ -142,6 +147,8 @@ class Result:
     def to_csv(self, path) -> None:
         """Write every scalar output with its unit in the column name."""
         cols = {"t_s": self.t, "z_m": self.z, "x_m": self.x}
+        if self.theta is not None:
+            cols["theta_rad"] = self.theta
         for name in SCALAR_OUTPUTS:
             cols[f"{name}_{UNITS[name]}"] = self.data[name]
         for i in range(self.data["stress_leaf"].shape[1]):
@@ -176,6 +183,7 @@ class LeafSpring:
         self.structure = make_structure(fidelity, design, self.integrator, self.seat_x_prescribed,
                                         **options)
         self._travel = seat_travel(design)      # the seat deflections it accepts (limits.py)
+        self._rotation = seat_rotation_range(design)   # and the seat rotations
         self.reset()
 
     # ------------------------------------------------------------------ the back end
@@ -346,6 +354,12 @@ class LeafSpring:
         return float(self.state.u[self.dofs.seat_x])
 
     @property
+    def theta(self) -> float:
+        """The seat rotation θ (rad, ISO 8855 pitch sign: + = front of the seat down; the
+        model's counter-clockwise rotation DOF is −θ)."""
+        return 0.0 - float(self.state.u[self.dofs.seat_theta])     # 0.0, not −0.0
+
+    @property
     def n_leaves(self) -> int:
         return len(self.design.leaves)
 
@@ -381,11 +395,14 @@ class LeafSpring:
         return self.structure.stress_field(self.state)
 
     # ------------------------------------------------------------------ stepping
-    def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
-        """The trial step of the back end from ``state``; a step that does not converge
-        is cut in two halves, down to h / 2**MAX_CUTS. ``state`` is never changed."""
+    def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False,
+                 rot_end=0.0):
+        """The trial step of the back end from ``state`` (rot_end: the seat rotation,
+        counter-clockwise, = −θ); a step that does not converge is cut in two halves, down
+        to h / 2**MAX_CUTS. ``state`` is never changed."""
         try:
-            return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness)
+            return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness,
+                                       rot_end)
         except (NotConverged, ZeroDivisionError, FloatingPointError) as exc:
             if depth >= MAX_CUTS:
                 raise ConvergenceError(
@@ -393,24 +410,29 @@ class LeafSpring:
                     f"{z_end:.6g} m after cutting the step to {h:.3g} s: {exc}") from None
         z0, x0 = self._z_of(state), float(state.u[self.dofs.seat_x])
         zm, xm = 0.5 * (z0 + z_end), 0.5 * (x0 + x_end)
-        mid = self._advance(state, 0.5 * h, zm, xm, quasi_static, depth + 1)
-        return self._advance(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1)
+        rm = 0.5 * (float(state.u[self.dofs.seat_theta]) + rot_end)
+        mid = self._advance(state, 0.5 * h, zm, xm, quasi_static, depth + 1, rot_end=rm)
+        return self._advance(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1, rot_end=rot_end)
 
     def _z_of(self, state) -> float:
         return float(state.u[self.dofs.seat_z])
 
     def step(self, h: float, z_end: float, x_end: Optional[float] = None,
-             quasi_static: Optional[bool] = None, stiffness: bool = False) -> Outputs:
-        """Advance by h (s) while the seat ramps linearly to z_end (m) [and x_end].
+             quasi_static: Optional[bool] = None, stiffness: bool = False,
+             theta_end: Optional[float] = None) -> Outputs:
+        """Advance by h (s) while the seat ramps linearly to z_end (m) [and x_end] and its
+        rotation to theta_end (rad, ISO 8855 pitch: + = front of the seat down; None: it
+        stays where it is, 0 unless set).
         Returns the outputs (``Outputs``); ``stiffness`` costs one assembly and
         factorisation and is computed when first read, or within the step if
         ``stiffness`` (cheaper when it will be read anyway). On failure the state is
         unchanged."""
-        self.advance(h, z_end, x_end, quasi_static, stiffness)
+        self.advance(h, z_end, x_end, quasi_static, stiffness, theta_end)
         return Outputs(self.output_layout.named(self.state.outputs), self)
 
     def advance(self, h: float, z_end: float, x_end: Optional[float] = None,
-                quasi_static: Optional[bool] = None, stiffness: bool = False) -> None:
+                quasi_static: Optional[bool] = None, stiffness: bool = False,
+                theta_end: Optional[float] = None) -> None:
         """``step`` without making the outputs (a master reading the outputs vector
         ``state.outputs``, laid out by ``output_layout``, saves its cost)."""
         if not (math.isfinite(h) and h > 0.0):
@@ -422,46 +444,70 @@ class LeafSpring:
             x_end = float(self.state.u[self.dofs.seat_x]) if self.seat_x_prescribed else 0.0
         elif not math.isfinite(x_end):
             raise ValueError(f"seat fore-aft position x = {x_end!r} m: must be finite")
+        if theta_end is None:
+            theta_end = self.theta
+        elif not self._rotation[0] <= theta_end <= self._rotation[1]:     # also NaN
+            raise ValueError(seat_rotation_problems(self.design, theta_end)[0])
         qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
         self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs,
-                                   with_stiffness=stiffness)
+                                   with_stiffness=stiffness, rot_end=-float(theta_end))
 
     # ------------------------------------------------------------------ experiments
-    def quasi_static(self, path, increment: float = 0.5e-3) -> Result:
+    def quasi_static(self, path, increment: float = 0.5e-3, *, theta=None,
+                     theta_increment: float = 0.5e-3) -> Result:
         """Static equilibria along the deflection path (m), visited in order, in steps
-        of at most ``increment`` (m). The first sample is the current state."""
-        h, z = self._quasi_static_samples(path, increment)
-        return self._run(np.array(h), np.array(z), None, quasi_static=True)
+        of at most ``increment`` (m); with ``theta`` (rad, ISO 8855 pitch, as long as
+        ``path``) the seat rotation goes to theta[k] with path[k], in steps of at most
+        ``theta_increment`` (rad); without, it stays where it is. The first sample is the
+        current state."""
+        h, z, rot = self._quasi_static_samples(path, increment, theta, theta_increment)
+        return self._run(np.array(h), np.array(z), None, quasi_static=True, theta=np.array(rot))
 
-    def preload(self, z: float, increment: float = 0.5e-3) -> None:
+    def preload(self, z: float, increment: float = 0.5e-3, theta: Optional[float] = None) -> None:
         """Load the spring quasi-statically to the deflection z (m) by the steps of
         ``quasi_static([z], increment)``, to the same state, without recording them: one
         compiled step (``advance``) at a time, so a fresh process compiles only the step
         (the FMU's initialization), not the rig loop as well. The last step computes the
-        static stiffness (an FMU's initial outputs include it)."""
-        h, path = self._quasi_static_samples([z], increment)
+        static stiffness (an FMU's initial outputs include it). With ``theta`` (rad, ISO
+        pitch) the seat turns to it along the same steps."""
+        h, path, rot = self._quasi_static_samples([z], increment,
+                                                  None if theta is None else [theta])
         for k in range(1, len(h)):
-            self.advance(h[k], path[k], quasi_static=True, stiffness=k == len(h) - 1)
+            self.advance(h[k], path[k], quasi_static=True, stiffness=k == len(h) - 1,
+                         theta_end=rot[k])
 
-    def _quasi_static_samples(self, path, increment) -> tuple:
-        """The step sizes (s) and seat deflections (m) (lists, the current state first) of
-        ``quasi_static(path, increment)``."""
+    def _quasi_static_samples(self, path, increment, theta=None, theta_increment=0.5e-3) -> tuple:
+        """The step sizes (s), seat deflections (m) and rotations (rad, ISO sign) (lists,
+        the current state first) of ``quasi_static(path, increment, theta=…)``."""
         path = [float(p) for p in np.atleast_1d(path)]
         if not (increment > 0 and np.isfinite(increment)):
             raise ValueError(f"increment = {increment!r} m: must be > 0")
-        legs, z0 = [], self.z
-        for target in path:
-            legs.append((z0, target, int(np.ceil(abs(target - z0) / increment - 1e-9))))
-            z0 = target
-        h, z = [0.0], [self.z]
-        for z0, target, n in legs:
-            h += [max(abs(target - z0) / max(n, 1) / self.rig_rate, 1e-9)] * n
+        if theta is None:
+            theta = [self.theta] * len(path)
+        theta = [float(p) for p in np.atleast_1d(theta)]
+        if len(theta) != len(path):
+            raise ValueError(f"theta has {len(theta)} values, the path {len(path)}: one "
+                             "rotation for every deflection")
+        if not (theta_increment > 0 and np.isfinite(theta_increment)):
+            raise ValueError(f"theta_increment = {theta_increment!r} rad: must be > 0")
+        legs, z0, r0 = [], self.z, self.theta
+        for target, r1 in zip(path, theta):
+            n = max(int(np.ceil(abs(target - z0) / increment - 1e-9)),
+                    int(np.ceil(abs(r1 - r0) / theta_increment - 1e-9)))
+            legs.append((z0, target, r0, r1, n))
+            z0, r0 = target, r1
+        h, z, rot = [0.0], [self.z], [self.theta]
+        for z0, target, r0, r1, n in legs:
+            h += [max(abs(target - z0) / max(n, 1) / self.rig_rate,
+                      abs(r1 - r0) * RIG_ARM / max(n, 1) / self.rig_rate, 1e-9)] * n
             z += [z0 + (target - z0) * k / n for k in range(1, n + 1)]
-        return h, z
+            rot += [r0 + (r1 - r0) * k / n for k in range(1, n + 1)]
+        return h, z, rot
 
-    def dynamic(self, t, z, x=None) -> Result:
-        """Prescribed seat motion z(t) [and fore-aft x(t) with seat_x_prescribed] (arrays
-        in s and m, linear between samples); ``z[0]`` must equal the current deflection.
+    def dynamic(self, t, z, x=None, theta=None) -> Result:
+        """Prescribed seat motion z(t) [and fore-aft x(t) with seat_x_prescribed] [and
+        rotation theta(t), rad, ISO 8855 pitch; None: it stays where it is] (arrays in s,
+        m and rad, linear between samples); ``z[0]`` must equal the current deflection.
         Generalized-α with inertia unless the spring was made with quasi_static=True."""
         t = np.asarray(t, float)
         z = np.asarray(z, float)
@@ -469,17 +515,21 @@ class LeafSpring:
             raise ValueError(f"t and z must be 1-D arrays of the same length >= 2, got {t.shape} and {z.shape}")
         if x is not None and np.shape(x) != t.shape:
             raise ValueError(f"x must be a 1-D array as long as t ({t.shape}), got {np.shape(x)}")
+        if theta is not None and np.shape(theta) != t.shape:
+            raise ValueError(f"theta must be a 1-D array as long as t ({t.shape}), got {np.shape(theta)}")
         if abs(z[0] - self.z) > 1e-9:
             raise ValueError(f"z[0] = {z[0]!r} m must equal the current deflection {self.z!r} m "
                              f"(use quasi_static([z[0]]) first)")
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
         return self._run(np.concatenate([[0.0], np.diff(t)]), z,
-                         None if x is None else np.asarray(x, float), self.quasi_static_mode, t)
+                         None if x is None else np.asarray(x, float), self.quasi_static_mode, t,
+                         None if theta is None else np.asarray(theta, float))
 
-    def _run(self, h, z, x, quasi_static, t=None) -> Result:
+    def _run(self, h, z, x, quasi_static, t=None, theta=None) -> Result:
         """A run from the current state (sample 0) through samples 1… reached by steps
-        of h[k] (s) with the seat at z[k] [and x[k]] (arrays (n,)), recorded."""
+        of h[k] (s) with the seat at z[k] [and x[k]] and rotated to theta[k] (rad, ISO
+        sign; None: as it is) (arrays (n,)), recorded."""
         lo, hi = seat_travel(self.design)
         bad = np.flatnonzero(~(np.isfinite(z) & (z >= lo) & (z <= hi)))
         if len(bad):
@@ -489,15 +539,25 @@ class LeafSpring:
             raise ValueError("seat fore-aft positions x must be finite")
         if x is None:
             x = np.full(len(h), self.x if self.seat_x_prescribed else 0.0)
+        if theta is None:
+            theta = np.full(len(h), self.theta)
+        lo, hi = self._rotation
+        bad = np.flatnonzero(~((theta >= lo) & (theta <= hi)))
+        if len(bad):
+            k = int(bad[0])
+            raise ValueError(seat_rotation_problems(self.design, float(theta[k]),
+                                                    name=f"seat rotation theta[{k}]")[0])
+        rot = np.ascontiguousarray(-theta, dtype=float)      # the model's counter-clockwise DOF
         record = _Recorder(self, len(h))
         record.sample(0)
         k, n, qs = 1, len(h), bool(quasi_static)
         while k < n:          # the back end steps as far as it can in one call; a step that
-            k, failed, self.state = self.structure.run(self.state, k, h, z, x, qs, record)
+            k, failed, self.state = self.structure.run(self.state, k, h, z, x, qs, record, rot)
             if failed:        # did not converge there is cut here (``advance``)
-                self.advance(h[k], z[k], x[k], quasi_static=qs)
+                self.advance(h[k], z[k], x[k], quasi_static=qs, theta_end=float(theta[k]))
                 record.sample(k)
                 k += 1
+        record.theta[1:] = theta[1:]                  # prescribed, reached exactly
         return record.result(t, None if t is None else z)
 
     # ------------------------------------------------------------------ modes

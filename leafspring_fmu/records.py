@@ -79,6 +79,13 @@ class Slider(NamedTuple):
     targets: np.ndarray       # (1, 2, 2) or (0, 2, 2)
 
 
+class Clamp(NamedTuple):
+    """The rigid U-bolt clamp turning with the seat (``assembly.fill_clamp``)."""
+    slots: np.ndarray         # (n_clamp, 2) int: the clamp nodes' own x, z slots (known)
+    arm: np.ndarray           # (n_clamp, 2) their free positions relative to the seat point (m)
+    seat: np.ndarray          # (3,) int: the seat's x, z and rotation DOFs
+
+
 class System(NamedTuple):
     """What an evaluation of the structure takes besides (u, v): ``assembly.assemble_system``."""
     beta_d: float             # stiffness-proportional damping
@@ -99,6 +106,7 @@ class System(NamedTuple):
     cand_lo: np.ndarray       # (n_c,) master elements a contact may move within
     cand_hi: np.ndarray
     reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
+    clamp: Clamp              # the clamp nodes and the seat they follow
 
 
 class History(NamedTuple):
@@ -184,3 +192,4 @@ class ModalOutputs(NamedTuple):
     half_leaf: np.ndarray     # (n_h,) int the leaf of each half-body
     gauge_half: np.ndarray    # (n_g,) int the half-body of each gauge
     gauge_vectors: np.ndarray  # (n_g, p) gauge stress per unit local coordinate
+    clamp_dofs: np.ndarray    # (n_h, 2) int: the x, z slots of each half-body's clamp node

@@ -179,9 +179,10 @@ def _modal_outputs(spec, ev, u, out):
     S = spec.stress_shapes                               # (n_h, p, n_max, 6)
     n_h, p, n_max, _ = S.shape
     My = 0.0
-    for h in range(n_h):
-        rx = spec.clamp_X0[h, 0] - spec.seat_point0[0]
-        rz = spec.clamp_X0[h, 1] - spec.seat_point0[1]
+    sx, sz = u[spec.support[SEAT_X]], u[spec.support[SEAT_Z]]
+    for h in range(n_h):                                 # the clamp nodes turn with the seat
+        rx = spec.clamp_X0[h, 0] + u[spec.clamp_dofs[h, 0]] - sx - spec.seat_point0[0]
+        rz = spec.clamp_X0[h, 1] + u[spec.clamp_dofs[h, 1]] - sz - spec.seat_point0[1]
         My += f[h, 2] + rx * f[h, 1] - rz * f[h, 0]
     out[MY] = My
     n_leaf = 0
@@ -252,10 +253,11 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
 
 
 @kernel
-def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, piv, have_lu,
-            constants, f, S, stick, elem, slider, layout, with_stiffness):
+def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, lu, piv,
+            have_lu, constants, f, S, stick, elem, slider, layout, with_stiffness):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
-    seat ramps to z_end (and x_end if prescribed): predictor, modified Newton
+    seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
+    counter-clockwise in x–z: the model's sign, = −pitch): predictor, modified Newton
     (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
     commit, outputs.
 
@@ -285,6 +287,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     u[iz] = z_end
     if idx[X_PRESCRIBED]:
         u[ix] = x_end
+    u[system.clamp.seat[2]] = rot_end
     dz = z_end - u0[iz]
     if quasi_static:
         for i in range(n):
@@ -347,10 +350,10 @@ def static_stiffness(u, h, system, history, seat_z):
 
 
 @kernel
-def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record):
+def run(k0, h, z, x, rot, quasi_static, carried, jacobian, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
-    sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),
-    and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
+    sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) and its rotation
+    to rot[k] (``advance``'s rot_end) (arrays (n,)), and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
     z, x (n,), slip, stick, friction force (n, n_c)).
 
     carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
@@ -369,7 +372,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record)
         r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
                     carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
                     carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
-                    z[k], x[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
+                    z[k], x[k], rot[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
                     history.f, history.S, history.stick, history.elem, history.slider, layout,
                     WITH_STIFFNESS)
         if r.status != CONVERGED:

@@ -15,9 +15,10 @@ results. The interface a back end supplies (docs/architecture.md has the whole p
 ``set_laws(design)``                           friction or contact parameters changed
 ``evaluate(u, v, state, dt, damping)``         forces and tangents (a dict, see below)
 ``outputs(state, ev)``                         the outputs vector of an evaluation
-``step(state, h, z, x, quasi_static, k)``      one trial step: the new State, or raises
-                                               ``NotConverged`` (``state`` untouched)
-``run(state, k, h, z, x, quasi_static, rec)``  steps k… of a path (as many as it does in
+``step(state, h, z, x, quasi_static, k, rot)`` one trial step: the new State, or raises
+                                               ``NotConverged`` (``state`` untouched); rot:
+                                               the seat rotation (counter-clockwise)
+``run(state, k, h, z, x, qs, rec, rot)``       steps k… of a path (as many as it does in
                                                one call), recorded into ``rec``
 ``static_stiffness(u, before, h)``             dFz/dz at u from the history ``before``
 ``stress_field(state)``, ``mass``,             results that depend on the structure
@@ -42,7 +43,7 @@ import numpy as np
 from . import step_kernel
 from .assembly import assemble_system
 from .contact import ContactResult
-from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, System
+from .records import BeamLeaves, Clamp, ContactLaw, Control, History, Jacobian, System
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
 from .step_kernel import commit_history, run, static_stiffness, write_outputs
 
@@ -73,9 +74,11 @@ def controls(mass_rows: np.ndarray, integrator) -> dict:
                         SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC) for qs in (False, True)}
 
 
-def make_system(structure, leaves, link, contacts, slider) -> System:
+def make_system(structure, leaves, link, contacts, slider, clamp_arm) -> System:
     """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
-    these leaves, shackle link, contacts and slider."""
+    these leaves, shackle link, contacts and slider; clamp_arm (n_clamp, 2): the clamp
+    nodes' free positions relative to the seat point (m), in the order of
+    ``DofMap.clamp_slots``."""
     d = structure.design
     c, fr = d.contact, d.friction
     law = ContactLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp,
@@ -86,7 +89,10 @@ def make_system(structure, leaves, link, contacts, slider) -> System:
                   np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
                   structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
                   structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.cand_lo,
-                  structure.cand_hi, structure.dofs.reach)
+                  structure.cand_hi, structure.dofs.reach,
+                  Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
+                        np.array([structure.dofs.seat_x, structure.dofs.seat_z,
+                                  structure.dofs.seat_theta], dtype=np.int64)))
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:
@@ -214,15 +220,17 @@ class CompiledStructure:
                                       self.dofs.seat_z))
 
     # ------------------------------------------------------------------ stepping
-    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False) -> State:
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False,
+             rot_end=0.0) -> State:
         """One step in the compiled kernel (with the static stiffness in the same call if
-        ``with_stiffness``); the new State. Raises NotConverged."""
+        ``with_stiffness``) with the seat rotation ramping to rot_end (rad, counter-clockwise
+        in x–z); the new State. Raises NotConverged."""
         key = (True, 0.0) if quasi_static else (False, h)
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
         before = history_arrays(state)                               # allocates new factors
         r = step_kernel.advance(
-            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
+            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, rot_end, h,
             quasi_static, lu, piv, have_lu, self._constants(state), *before,
             self._layout.offsets, with_stiffness)
         if r.status != CONVERGED:
@@ -232,14 +240,16 @@ class CompiledStructure:
         return self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu), before,
                               h, quasi_static, r.stiffness if with_stiffness else None)
 
-    def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
+    def run(self, state, k, h, z, x, quasi_static, record, rot=None) -> tuple:
         """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
-        recorder's arrays; returns (next k, whether step ``next k`` failed, the State)."""
+        recorder's arrays, the seat rotation (counter-clockwise) along ``rot`` (None: 0);
+        returns (next k, whether step ``next k`` failed, the State)."""
+        rot = np.zeros(len(h)) if rot is None else rot
         key = (True, 0.0) if quasi_static else (False, float(h[k]))
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors
         k_next, failed, (carried, t, history), (jacobian, _), before, h_last = run(
-            k, h, z, x, quasi_static, (self._carried(state), state.t, history_arrays(state)),
+            k, h, z, x, rot, quasi_static, (self._carried(state), state.t, history_arrays(state)),
             (Jacobian(lu, piv, have_lu), key[1]), self._constants(state), self._layout.offsets,
             record.arrays)
         if k_next > k:

@@ -7,7 +7,8 @@ variable, and a ModelStructure with dependencies.
 
 Dependencies: outputs are results of the last doStep, so in step mode they depend on no
 input directly (``dependencies=""``: no algebraic loop for the master). In initialization
-mode they follow the installed deflection ``z`` and the model parameters.
+mode they follow the installed deflection ``z``, rotation ``theta`` and the model
+parameters.
 """
 from __future__ import annotations
 
@@ -65,8 +66,10 @@ def complete_model_description(xml: bytes, variables: tuple[Variable, ...]) -> b
     for v in outputs:
         ET.SubElement(node, "Unknown", index=index[v.name], dependencies="")
     node = ET.SubElement(structure, "InitialUnknowns")
-    # the quasi-static path to the installed z depends on z and the model parameters
-    known = [v.name for v in variables if v.name == "z" or (v.causality == "parameter" and v.key)]
+    # the quasi-static path to the installed z (and theta) depends on them and the model
+    # parameters
+    known = [v.name for v in variables
+             if v.name in ("z", "theta") or (v.causality == "parameter" and v.key)]
     dependencies = " ".join(sorted((index[name] for name in known), key=int))
     for v in outputs:
         ET.SubElement(node, "Unknown", index=index[v.name], dependencies=dependencies)

@@ -30,7 +30,8 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from .. import __version__
 from ..design import load_design
 from ..errors import ConvergenceError, DesignError
-from ..limits import parameter_problems, seat_problems, seat_travel
+from ..limits import (parameter_problems, seat_problems, seat_rotation_problems, seat_rotation_range,
+                      seat_travel)
 from ..outputs import OutputLayout
 from .state_codec import FmuState, StateError, UnreadableState, decode, encode
 from .variables import fmu_variables
@@ -111,6 +112,7 @@ class LeafSpringSlave(Fmi2Slave):
 
         self._variables = fmu_variables(self.design)
         self._travel = seat_travel(self.design)     # the seat deflections the design accepts
+        self._rotation = seat_rotation_range(self.design)     # and the seat rotations
         self._output_layout = OutputLayout(len(self.design.leaves), len(self.design.gauges))
         self._values = {v.name: v.start for v in self._variables if v.causality != "output"}
         self._parameters = {v.name: v for v in self._variables if v.key and v.causality == "parameter"}
@@ -182,10 +184,14 @@ class LeafSpringSlave(Fmi2Slave):
             return False
         v = self._values
         z_end = v["z"] + v["vz"] * step_size
+        x_end = v["x"] + v["vx"] * step_size
+        theta_end = v["theta"] + v["vtheta"] * step_size
         lo, hi = self._travel
+        r_lo, r_hi = self._rotation
         if not (0.0 < step_size < math.inf and lo <= v["z"] <= hi and lo <= z_end <= hi
-                and math.isfinite(v["x"])):
-            return self._discard(current_time, self._input_problems(step_size, z_end))
+                and math.isfinite(x_end) and r_lo <= v["theta"] <= r_hi
+                and r_lo <= theta_end <= r_hi):
+            return self._discard(current_time, self._input_problems(step_size, z_end, theta_end))
         if self._parameters_dirty:
             problems = self._parameter_problems()
             if problems:
@@ -196,8 +202,8 @@ class LeafSpringSlave(Fmi2Slave):
                 return self._discard(current_time, exc.problems)
             self._parameters_dirty = False
         try:
-            self._spring.advance(step_size, z_end, v["x"] if self._options[1] else None,
-                                 stiffness=self._stiffness_wanted)
+            self._spring.advance(step_size, z_end, x_end if self._options[1] else None,
+                                 stiffness=self._stiffness_wanted, theta_end=theta_end)
         except (ConvergenceError, ValueError) as exc:
             return self._discard(current_time, [str(exc)])
         return True
@@ -284,13 +290,14 @@ class LeafSpringSlave(Fmi2Slave):
         """Bring a new spring quasi-statically from the free shape to input ``z`` (with
         the friction history of that loading path). False, logged, if that fails."""
         v = self._values
-        problems = self._parameter_problems() + seat_problems(self.design, v["z"], "z")
+        problems = (self._parameter_problems() + seat_problems(self.design, v["z"], "z")
+                    + seat_rotation_problems(self.design, v["theta"], "theta"))
         if not problems:
             try:
                 spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])))
                 spring.set_parameters(**self._model_parameters())
-                if v["z"] != 0.0:
-                    spring.preload(v["z"])
+                if v["z"] != 0.0 or v["theta"] != 0.0:
+                    spring.preload(v["z"], theta=v["theta"])
             except DesignError as exc:
                 problems += exc.problems
             except (ConvergenceError, ValueError, OSError) as exc:
@@ -348,18 +355,22 @@ class LeafSpringSlave(Fmi2Slave):
 
     # ------------------------------------------------------------------ checks and log
 
-    def _input_problems(self, h, z_end) -> list[str]:
+    def _input_problems(self, h, z_end, theta_end) -> list[str]:
         v = self._values
         problems = []
         if not 0.0 < h < math.inf:
             problems.append(f"step size = {h!r} s: allowed range (0, inf) s")
         problems += seat_problems(self.design, v["z"], "z")
-        for name, unit in (("vz", "m/s"), ("x", "m")):
+        problems += seat_rotation_problems(self.design, v["theta"], "theta")
+        for name, unit in (("vz", "m/s"), ("x", "m"), ("vx", "m/s"), ("vtheta", "rad/s")):
             if not math.isfinite(v[name]):
                 problems.append(f"{name} = {v[name]!r} {unit}: must be finite")
         if problems == []:
             problems += seat_problems(self.design, z_end, "z + vz*h",
                                       f" (z = {v['z']!r} m, vz = {v['vz']!r} m/s, h = {h!r} s)")
+            problems += seat_rotation_problems(
+                self.design, theta_end, "theta + vtheta*h",
+                f" (theta = {v['theta']!r} rad, vtheta = {v['vtheta']!r} rad/s, h = {h!r} s)")
         return problems
 
     def _parameter_problems(self) -> list[str]:

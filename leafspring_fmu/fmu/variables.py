@@ -7,11 +7,13 @@ so the two cannot drift apart. Everything is SI. The limits are the numbers of
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional, Union
 
 from ..design import Design
-from ..limits import CONTACT_EXPONENT_RANGE, MU_RANGE, PARAMETER_BOUNDS, seat_travel
+from ..limits import (CONTACT_EXPONENT_RANGE, MU_RANGE, PARAMETER_BOUNDS, seat_rotation_range,
+                      seat_travel)
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,9 @@ UNITS = {u.name: u for u in (
     Unit("J", {"kg": 1, "m": 2, "s": -2}, "Energy", "Energy", ()),
     Unit("N/m", {"kg": 1, "s": -2}, "TranslationalStiffness", "TranslationalSpringConstant",
          (("N/mm", 1e-3),)),
+    Unit("rad", {"rad": 1}, "Angle", "Angle", (("deg", 180.0 / math.pi),)),
+    Unit("rad/s", {"rad": 1, "s": -1}, "AngularVelocity", "AngularVelocity",
+         (("deg/s", 180.0 / math.pi),)),
 )}
 
 
@@ -130,5 +135,17 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
                  "no inertia: every step is a static equilibrium", start=False),
         Variable("seat_x_prescribed", "parameter", "fixed", "Boolean",
                  "the seat follows input x fore-aft (else it is free fore-aft)", start=False),
+        # added after the first release: at the end, so that the value references above stay
+        Variable("vx", "input", "continuous", "Real",
+                 "rate of x: within a step of size h the seat ramps to x + vx*h (0 = the step "
+                 "ends at x)", "m/s", "mm/s", start=0.0),
+        Variable("theta", "input", "continuous", "Real",
+                 "seat (axle) rotation about the lateral axis, ISO 8855 pitch sign: + = front "
+                 "of the seat down; the clamp turns rigidly about the seat point; within a "
+                 "step the seat ramps to theta + vtheta*h; 0 = the free shape's level seat",
+                 "rad", "deg", *seat_rotation_range(design), 0.0),
+        Variable("vtheta", "input", "continuous", "Real",
+                 "rate of theta, used to ramp the seat rotation within a step (0 = the step "
+                 "ends at theta)", "rad/s", "deg/s", start=0.0),
     ]
     return tuple(v)

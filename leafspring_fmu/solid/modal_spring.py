@@ -49,7 +49,8 @@ from typing import Optional
 
 import numpy as np
 
-from ..assembly import EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, envelope, number_dofs
+from ..assembly import (EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, clamp_scatter, envelope,
+                        number_dofs)
 from ..errors import DesignError
 from ..friction import MODEL_CODES
 from ..outputs import OutputLayout
@@ -335,7 +336,7 @@ class ModalStructure(CompiledStructure):
         self._output_spec = ModalOutputs(support, self._seat_point0, hb.X0[:, 0, :].copy(),
                                          self._S, self._node_valid, self._node_x0,
                                          hb.leaf.astype(np.int64), self._g_half.astype(np.int64),
-                                         self._g_vec)
+                                         self._g_vec, self._body_dofs[:, :2].copy())
         n_u = self.dofs.n_unknown
         self._control = controls(self._mass_rows, integrator)
         self._no_factors = (np.zeros((n_u, self.asm.ldab)), np.zeros(n_u, dtype=np.int32))
@@ -347,7 +348,8 @@ class ModalStructure(CompiledStructure):
         """The contact and friction laws of ``design`` (its other fields as built)."""
         self.design = design
         self.friction_code = MODEL_CODES[design.friction.model]
-        self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider)
+        self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider,
+                                    self._node_X0[self._clamp_ids] - self._seat_point0)
         self._constants_ = step_constants(self._system_, self._output_spec, self._control)
 
     def _system(self, state):
@@ -360,7 +362,8 @@ class ModalStructure(CompiledStructure):
     # ------------------------------------------------------------------ DOFs
     def _number_dofs(self):
         """Unknowns sorted along x (interface nodes at their x, a half's modes at its chord
-        middle, seat x at 0); clamp nodes take the seat's x, z and a zero rotation slot."""
+        middle, seat x at 0); clamp nodes take the seat's rotation and x, z slots of their own
+        that follow the seat (``assembly.fill_clamp``)."""
         hb = self.halves
         key = {}                  # (leaf, name) -> node id
         X = []
@@ -388,8 +391,9 @@ class ModalStructure(CompiledStructure):
             items += [((xm, 1, h, m), (EXTRA, h, m)) for m in range(n_modes[h])]
         if not self.seat_x_prescribed:
             items.append(((0.0, 2, -1, 0), (SEAT_X,)))
-        node_dofs, modes, n_unknown, nxt, seat_x, seat_z = number_dofs(
+        node_dofs, modes, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
             n_node, items, clamp, self.seat_x_prescribed)
+        scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
         mode_dofs = [np.array([modes[(h, m)] for m in range(n_modes[h])], dtype=int)
                      for h in range(len(hb.leaf))]
         p = hb.K.shape[1]
@@ -409,10 +413,11 @@ class ModalStructure(CompiledStructure):
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
             cont.append(np.concatenate([s, m, m]))
         self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 9)
-        kl, reach = envelope([body_dofs, self._contact_dofs], n_unknown)
+        kl, reach = envelope([scatter_of[body_dofs], scatter_of[self._contact_dofs]], n_unknown)
         self.dofs = DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                            seat_z=seat_z, front_eye=tuple(node_dofs[fe, :2]),
-                           rear_eye=tuple(node_dofs[re, :2]), kl=kl, reach=reach)
+                           rear_eye=tuple(node_dofs[re, :2]), kl=kl, reach=reach,
+                           seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
 
     def _build_contacts(self):
         """Pad node (slave) against the rigid flat patch of the contact dummy part above."""
@@ -437,7 +442,7 @@ class ModalStructure(CompiledStructure):
         Mfull = np.zeros((self.dofs.n_all, self.dofs.n_all))
         for h in range(len(self.halves.leaf)):
             q = self.halves.n_q[h]
-            idx = self._body_dofs[h, :q]
+            idx = self.dofs.scatter_of[self._body_dofs[h, :q]]
             Mfull[np.ix_(idx, idx)] += self.halves.M[h, :q, :q]
         self._M = M = Mfull[:n, :n].copy()
         kl = self.asm.kl

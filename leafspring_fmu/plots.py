@@ -53,6 +53,25 @@ def load_deflection(path, curves, title: str, metrics=None, anchors=(),
     return save_figure(fig, path)
 
 
+def windup_diagram(path, theta, moment, title: str, metrics=None) -> Path:
+    """Wind-up moment (N·m) against the seat rotation θ (rad), both (n,), drawn in kN·m and
+    degrees, with the diagonal of ``metrics`` (a ``rig.LoopMetrics`` of θ and the moment)."""
+    fig = new_figure()
+    ax = fig.add_subplot()
+    deg = 180.0 / np.pi
+    ax.plot(np.asarray(theta) * deg, np.asarray(moment) / 1e3, lw=1.4, label="model")
+    if metrics is not None:
+        m = metrics
+        ax.plot([m.z_E * deg, m.z_B * deg], [m.F_E / 1e3, m.F_B / 1e3], "k--o", lw=0.9, ms=3.5,
+                label=f"diagonal {m.dynamic_rate / 1e3 / deg:.2f} kN·m/deg, loop {m.loop_area:.1f} J")
+    ax.set_xlabel("seat rotation θ (deg, ISO 8855 pitch: + = front of the seat down)")
+    ax.set_ylabel("wind-up moment (kN·m)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    return save_figure(fig, path)
+
+
 def loops_overview(path, loops, title: str) -> Path:
     """All loaded loops in one diagram (Fig. 8a); loops: list of (amplitude m, z, F, metrics)."""
     curves = [(f"±{a / MM:g} mm", z, F) for a, z, F, _ in loops]

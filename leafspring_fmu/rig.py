@@ -12,6 +12,9 @@ and force ``F`` (N), arrays of shape ``(n,)``:
 - static rate: slope of the loop's midline (mean of loading and unloading branch) fitted
   over the central ``fraction`` of the stroke (N/m): the rate without friction.
 
+The same metrics of a wind-up loop (``windup_loop``) take the seat rotation θ (rad) for z
+and the wind-up moment (N·m) for F: rates in N·m/rad, the loop area in J.
+
 Everything here is SI; the commands convert to mm, N, MPa for files and reports.
 """
 from __future__ import annotations
@@ -249,6 +252,40 @@ def frictionless(spring) -> None:
                           shackle_static=0.0, shackle_dynamic=0.0)
 
 
+def windup_path(amplitude: float, cycles: int = 1) -> list[float]:
+    """Seat rotation path (rad) of a wind-up loop: 0 → +a → −a, then ``cycles`` full
+    cycles −a → +a → −a (the first half cycle settles the friction history)."""
+    _check_positive("wind-up amplitude", amplitude, "rad")
+    if int(cycles) != cycles or cycles < 1:
+        raise ValueError(f"cycles = {cycles!r}: must be an integer >= 1")
+    return [amplitude, -amplitude] + [amplitude, -amplitude] * int(cycles)
+
+
+def windup_moment(result) -> np.ndarray:
+    """The wind-up moment (N·m, (n,)) of a ``Result`` in the ISO 8855 pitch sign of θ: the
+    moment the seat applies to the spring about the lateral axis, −My (My is
+    counter-clockwise in x–z), so that it rises with θ."""
+    return -np.asarray(result.My)
+
+
+def windup_loop(spring, preload: float, amplitude: float, increment: float = 0.5e-3,
+                theta_increment: Optional[float] = None, cycles: int = 1):
+    """Wind-up (brake or drive torque) at the rig: from the free shape to ``preload`` (m),
+    then the seat turned quasi-statically by ±``amplitude`` (rad, ISO pitch) at that
+    deflection. Returns (``Result`` of the rotation path, ``LoopMetrics`` of its last cycle
+    with θ for z and the wind-up moment ``windup_moment`` for F: the diagonal rate in
+    N·m/rad, the loop area in J)."""
+    path = windup_path(amplitude, cycles)
+    theta_increment = amplitude / 24 if theta_increment is None else theta_increment
+    spring.reset()
+    spring.quasi_static([0.0, preload], increment=_check_positive("increment", increment, "m"))
+    result = spring.quasi_static([preload] * len(path), theta=path,
+                                 theta_increment=_check_positive("theta_increment",
+                                                                 theta_increment, "rad"))
+    cycle = last_cycle(result.theta)
+    return result, loop_metrics(result.theta[cycle], windup_moment(result)[cycle])
+
+
 # --------------------------------------------------------------------------- records
 
 def record_columns(result) -> dict[str, np.ndarray]:
@@ -261,6 +298,24 @@ def record_columns(result) -> dict[str, np.ndarray]:
         "stress_max_position_mm": np.asarray(result.stress_max_position) / MM,
         "force_x_N": np.asarray(result.Fx),
         "shackle_travel_mm": np.asarray(result.shackle_travel) / MM,
+        "energy_dissipated_J": np.asarray(result.energy_dissipated),
+        "time_s": np.asarray(result.t),
+    }
+
+
+def windup_columns(result) -> dict[str, np.ndarray]:
+    """A wind-up ``Result`` as report columns (deg, N·m, mm, N, MPa, J, s), (n,)."""
+    return {
+        "theta_deg": np.degrees(result.theta),
+        "windup_moment_N_m": windup_moment(result),
+        "deflection_mm": np.asarray(result.z) / MM,
+        "force_N": np.asarray(result.Fz),
+        "front_eye_Fz_N": np.asarray(result.front_eye_Fz),
+        "rear_eye_Fz_N": np.asarray(result.rear_eye_Fz),
+        "front_eye_Fx_N": np.asarray(result.front_eye_Fx),
+        "shackle_travel_mm": np.asarray(result.shackle_travel) / MM,
+        "stress_max_MPa": np.asarray(result.stress_max) / MPA,
+        "stress_max_position_mm": np.asarray(result.stress_max_position) / MM,
         "energy_dissipated_J": np.asarray(result.energy_dissipated),
         "time_s": np.asarray(result.t),
     }

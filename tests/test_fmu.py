@@ -140,15 +140,20 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
                 "stress.max_position", "energy.dissipated", "stiffness",
                 "friction.interleaf.static", "friction.interleaf.dynamic",
                 "friction.shackle.static", "friction.shackle.dynamic", "contact.stiffness",
-                "contact.exponent", "quasi_static", "seat_x_prescribed"}
+                "contact.exponent", "quasi_static", "seat_x_prescribed", "vx", "theta", "vtheta"}
     expected |= {f"stress.leaf[{i}]" for i in range(1, 5)} | {f"gauge[{i}]" for i in range(1, 4)}
     assert set(v) == expected
     units = {"z": "m", "vz": "m/s", "x": "m", "Fz": "N", "My": "N.m", "rear_eye.Fz": "N",
              "shackle.travel": "m", "stress.max": "Pa", "stress.leaf[2]": "Pa", "gauge[3]": "Pa",
-             "stress.max_position": "m", "energy.dissipated": "J", "stiffness": "N/m"}
+             "stress.max_position": "m", "energy.dissipated": "J", "stiffness": "N/m",
+             "vx": "m/s", "theta": "rad", "vtheta": "rad/s"}
     assert {n: v[n].unit for n in units} == units
     # taper-4leaf.toml: rebound_limit_mm = 60, jounce_limit_mm = 180; 4 leaves
     assert (float(v["z"].min), float(v["z"].max)) == (-0.060, 0.180)
+    # no windup_limit_deg in taper-4leaf.toml: the documented default, 6 deg
+    assert float(v["theta"].max) == -float(v["theta"].min) == pytest.approx(np.radians(6.0), rel=1e-15)
+    # the inputs added after the first release come last: the older value references stay
+    assert [x.name for x in md.modelVariables][-3:] == ["vx", "theta", "vtheta"]
     assert (int(v["stress.max_leaf"].min), int(v["stress.max_leaf"].max)) == (1, 4)
     # design file: interleaf 0.25 / 0.15, shackle 0.4 / 0.3, contact 1.0e5 N/mm^2 -> 1e11 N/m^2
     starts = {n: float(v[n].start) for n in ("friction.interleaf.static", "friction.interleaf.dynamic",
@@ -161,7 +166,7 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
     outputs = {x.name for x in md.modelVariables if x.causality == "output"}
     assert {u.variable.name for u in md.initialUnknowns} == outputs
     assert all(u.dependencies == [] for u in md.outputs)       # no direct feedthrough
-    assert {d.name for d in md.initialUnknowns[0].dependencies} >= {"z", "contact.stiffness"}
+    assert {d.name for d in md.initialUnknowns[0].dependencies} >= {"z", "theta", "contact.stiffness"}
 
 
 def test_resources_carry_design_package_and_requirements(fmu):
@@ -301,6 +306,33 @@ def test_prescribed_seat_x_follows_input_x(fmu):
     assert_close(rows[:, 0], ref.Fx)
     assert_close(rows[:, 1], ref.Fz)
     assert abs(ref.Fx[-1]) > 100.0                     # pushing the seat takes a force
+
+
+def test_theta_and_vx_inputs_reproduce_dynamic(fmu):
+    """Wind-up through the FMU: theta and vtheta (ISO pitch) ramp the seat rotation within a
+    step as z and vz ramp the deflection, x and vx the fore-aft position; the outputs are
+    those of LeafSpring.dynamic with the same motion."""
+    t, z = sine_path(z0=0.02, n=12)
+    theta = np.radians(1.0) * np.sin(2 * np.pi * 20.0 * t)
+    x = 0.5e-3 * t / t[-1]
+    spring = LeafSpring("taper-4leaf", seat_x_prescribed=True)
+    spring.quasi_static([0.0, z[0]])
+    ref = spring.dynamic(t, z, x, theta=theta)
+    inst = Instance(fmu, "theta")
+    inst.initialize({"z": z[0], "seat_x_prescribed": True})
+    rows = [inst.get(["My", "Fz", "Fx"])]
+    for k in range(1, len(t)):
+        h = t[k] - t[k - 1]
+        rate = lambda a: (a[k] - a[k - 1]) / h
+        assert inst.step({"z": z[k - 1], "vz": rate(z), "x": x[k - 1], "vx": rate(x),
+                          "theta": theta[k - 1], "vtheta": rate(theta)}, h) == 0
+        rows.append(inst.get(["My", "Fz", "Fx"]))
+    inst.free()
+    rows = np.array(rows)
+    assert_close(rows[:, 0], ref.My)
+    assert_close(rows[:, 1], ref.Fz)
+    assert_close(rows[:, 2], ref.Fx)
+    assert np.ptp(ref.My) > 5e3                        # 1 deg of wind-up: kN·m
 
 
 def test_two_designs_and_two_instances_in_one_process_stay_independent(fmu, tmp_path):
@@ -518,6 +550,11 @@ BAD = [  # (inputs of the bad step, step size, words the logged message must con
     ({"z": 0.25}, H, ["z = 0.25", "[-0.06, 0.18]"]),
     ({"z": -0.07}, H, ["z = -0.07", "[-0.06, 0.18]"]),
     ({"z": 0.17, "vz": 20.0}, H, ["z + vz*h", "[-0.06, 0.18]"]),
+    ({"theta": 0.2}, H, ["theta = 0.2 rad", "[-0.10472, 0.10472] rad", "windup_limit_deg"]),
+    ({"theta": float("nan")}, H, ["theta = nan", "finite"]),
+    ({"theta": 0.1, "vtheta": 10.0}, H, ["theta + vtheta*h = 0.11", "[-0.10472, 0.10472] rad"]),
+    ({"vtheta": float("inf")}, H, ["vtheta = inf"]),
+    ({"vx": float("nan")}, H, ["vx = nan"]),
     ({}, 0.0, ["step size = 0.0", "(0, inf)"]),
     ({}, -1e-3, ["step size = -0.001"]),
     ({"friction.interleaf.dynamic": 0.3}, H, ["interleaf_dynamic = 0.3", "[0, 0.25]"]),
@@ -526,7 +563,8 @@ BAD = [  # (inputs of the bad step, step size, words the logged message must con
     ({"contact.stiffness": -1.0}, H, ["contact.stiffness = -1.0"]),
     ({"friction.interleaf.static": float("nan")}, H, ["friction.interleaf.static = nan"]),
 ]
-GOOD = {"z": 0.021, "vz": 0.0, "x": 0.0, "friction.interleaf.static": 0.25,
+GOOD = {"z": 0.021, "vz": 0.0, "x": 0.0, "vx": 0.0, "theta": 0.0, "vtheta": 0.0,
+        "friction.interleaf.static": 0.25,
         "friction.interleaf.dynamic": 0.15, "friction.shackle.static": 0.4,
         "contact.exponent": 2.0, "contact.stiffness": 1e11}
 
@@ -564,7 +602,7 @@ def test_convergence_failure_is_discarded(fmu, good_path, monkeypatch):
     inst.initialize({"z": 0.02})
     inst.step({"z": 0.021})
 
-    def fail(self, h, z_end, x_end=None, quasi_static=None, stiffness=False):
+    def fail(self, h, z_end, x_end=None, quasi_static=None, stiffness=False, theta_end=None):
         raise fmu_module("errors").ConvergenceError(f"step not converged at t = {self.t:g} s, z -> {z_end:g} m")
 
     with monkeypatch.context() as m:      # the FMU's own copy of the model

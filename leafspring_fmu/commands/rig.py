@@ -1,6 +1,7 @@
 """``leafspring rig DESIGN``: quasi-static rig test, a deflection path from the free
 shape (``--path-mm 0,132,0``) or hysteresis loops about a preload (``--preload-mm 50.03
---amplitudes-mm 3,5,9,20,30``). Writes CSV (mm, N, MPa) and PNG beside it, prints a table.
+--amplitudes-mm 3,5,9,20,30``) or a wind-up loop at the preload (``--windup-deg 2``).
+Writes CSV (mm, N, MPa) and PNG beside it, prints a table.
 """
 from __future__ import annotations
 
@@ -42,6 +43,9 @@ def configure_parser(parser) -> None:
                       help="deflection path from the free shape, mm (default 0,132,0: paper Fig. 7)")
     mode.add_argument("--amplitudes-mm", type=number_list, default=None,
                       help="loop amplitudes about the preload, mm (paper Fig. 8: 3,5,9,20,30)")
+    mode.add_argument("--windup-deg", type=positive, default=None,
+                      help="wind-up loop: the seat turned by ±this many degrees (ISO pitch) at "
+                           "the preload (windup.csv, windup.png)")
     parser.add_argument("--preload-mm", type=positive, default=50.03,
                         help="loaded state for --amplitudes-mm, mm (default 50.03, paper)")
     parser.add_argument("--cycles", type=int, default=1,
@@ -159,6 +163,15 @@ def _problems(args, design) -> list[str]:
                         f"exceeds the jounce limit {hi:g} mm")
     if args.cycles < 1:
         problems.append(f"--cycles {args.cycles}: must be >= 1")
+    if args.windup_deg is not None:
+        from ..limits import seat_rotation_range
+        limit = np.degrees(seat_rotation_range(design)[1])
+        if args.windup_deg > limit:
+            problems.append(f"--windup-deg {args.windup_deg:g}: allowed range (0, {limit:g}] "
+                            "(design travel: windup_limit_deg)")
+        if not 0.0 <= args.preload_mm <= hi:
+            problems.append(f"--preload-mm {args.preload_mm:g}: allowed range [{lo:g}, {hi:g}] "
+                            "(design travel limits)")
     return problems
 
 
@@ -182,6 +195,8 @@ def execute(args) -> int:
     spring = LeafSpring(design)
     args.out.mkdir(parents=True, exist_ok=True)
     increment = args.increment_mm * MM
+    if args.windup_deg is not None:
+        return run_windup(spring, args, increment)
     if args.amplitudes_mm is None:
         path = [p * MM for p in (args.path_mm or [0.0, 132.0, 0.0])]
         spring.reset()
@@ -210,6 +225,24 @@ def execute(args) -> int:
     if measured is not None:
         curves = [(f"model ±{a / MM:g} mm", result.z, result.Fz) for a, result, _ in loops]
         print(f"wrote {_measured_figure(args.out / 'loop_measured.png', curves, measured, design)}")
+    return 0
+
+
+def run_windup(spring, args, increment: float) -> int:
+    """``--windup-deg``: the wind-up loop at the preload, CSV and PNG, its metrics printed."""
+    from .. import plots, rig
+    result, m = rig.windup_loop(spring, args.preload_mm * MM, np.radians(args.windup_deg),
+                                increment, cycles=args.cycles)
+    csv, png = args.out / "windup.csv", args.out / "windup.png"
+    rig.write_csv(csv, rig.windup_columns(result))
+    plots.windup_diagram(png, result.theta, rig.windup_moment(result),
+                         f"{spring.design.name}: wind-up ±{args.windup_deg:g} deg at "
+                         f"{args.preload_mm:g} mm", metrics=m)
+    print(f"wind-up ±{args.windup_deg:g} deg at {args.preload_mm:g} mm: diagonal rate "
+          f"{m.dynamic_rate * np.pi / 180 / 1e3:.3f} kN·m/deg, static rate "
+          f"{m.static_rate * np.pi / 180 / 1e3:.3f} kN·m/deg, loop area {m.loop_area:.2f} J, "
+          f"moment at +{args.windup_deg:g} deg {m.F_B / 1e3:.2f} kN·m")
+    print(f"wrote {csv} and {png}")
     return 0
 
 

@@ -463,18 +463,21 @@ class LeafSpring:
         h, z, rot = self._quasi_static_samples(path, increment, theta, theta_increment)
         return self._run(np.array(h), np.array(z), None, quasi_static=True, theta=np.array(rot))
 
-    def preload(self, z: float, increment: float = 0.5e-3, theta: Optional[float] = None) -> None:
+    def preload(self, z: float, increment: float = 0.5e-3, theta: Optional[float] = None,
+                x: Optional[float] = None) -> None:
         """Load the spring quasi-statically to the deflection z (m) by the steps of
         ``quasi_static([z], increment)``, to the same state, without recording them: one
         compiled step (``advance``) at a time, so a fresh process compiles only the step
         (the FMU's initialization), not the rig loop as well. The last step computes the
         static stiffness (an FMU's initial outputs include it). With ``theta`` (rad, ISO
-        pitch) the seat turns to it along the same steps."""
+        pitch) the seat turns to it along the same steps, and with ``x`` (m; a spring with
+        ``seat_x_prescribed``) it moves fore-aft to it linearly with them."""
         h, path, rot = self._quasi_static_samples([z], increment,
                                                   None if theta is None else [theta])
+        x0, n = self.x, len(h) - 1
         for k in range(1, len(h)):
-            self.advance(h[k], path[k], quasi_static=True, stiffness=k == len(h) - 1,
-                         theta_end=rot[k])
+            self.advance(h[k], path[k], None if x is None else x0 + (x - x0) * k / n,
+                         quasi_static=True, stiffness=k == len(h) - 1, theta_end=rot[k])
 
     def _quasi_static_samples(self, path, increment, theta=None, theta_increment=0.5e-3) -> tuple:
         """The step sizes (s), seat deflections (m) and rotations (rad, ISO sign) (lists,

@@ -141,10 +141,41 @@ def test_default_truck_loads_the_front_spring_at_the_paper_point():
     assert truck.static_tyre_loads().sum() == pytest.approx((14000 + 90 + 800 + 1300) * g)
 
 
+def test_spring_mass_is_counted_once_total_mass_and_static_loads_are_the_data():
+    """The FMU moves the leaves outside the clamp: the rigid axle lacks them, the body's
+    inertia carries their motion with the frame, and the total mass and the static axle
+    (tyre) loads are the vehicle's data: 14 t sprung, 90 kg seat, axles 0.8 t and 1.3 t
+    (each with half its springs)."""
+    from leafspring_fmu import LeafSpring
+    truck = vehicles.half_truck()
+    g = vehicles.GRAVITY
+    for axle, design in zip(truck.axles, ("taper-4leaf", "taper-rear")):
+        assert axle.leaf_mass == pytest.approx(LeafSpring(design).mass, rel=1e-12)
+        assert 50.0 < axle.leaf_mass < axle.mass / 4
+    m = truck.mass_vector()
+    assert m[2:4].tolist() == pytest.approx([800.0 - 2 * truck.axles[0].leaf_mass,
+                                             1300.0 - 2 * truck.axles[1].leaf_mass], rel=1e-12)
+    assert truck.total_mass() == pytest.approx(14000.0 + 90.0 + 800.0 + 1300.0, rel=1e-12)
+    assert m[1] == pytest.approx(60000.0 + sum(2 * a.leaf_mass * a.x ** 2 for a in truck.axles))
+    tyre = truck.static_tyre_loads()
+    assert tyre.sum() == pytest.approx((14000 + 90 + 800 + 1300) * g, rel=1e-12)
+    # the model in static equilibrium gives those loads: no acceleration at q = v = 0
+    acc, tyre_model, _ = truck.accelerations(np.zeros(truck.n_dof), np.zeros(truck.n_dof),
+                                             truck.static_loads(), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(acc, 0.0, atol=1e-9)
+    np.testing.assert_allclose(tyre_model, tyre, rtol=1e-12)
+    # the data's axle loads: body weight at the CG (x = 0) and the seat at seat.x, moments
+    # about each axle
+    x1, x2, xs = truck.axles[0].x, truck.axles[1].x, truck.seat.x
+    front = (14000 * g * (0.0 - x2) + 90 * g * (xs - x2)) / (x1 - x2)
+    rear = (14000 * g * (x1 - 0.0) + 90 * g * (x1 - xs)) / (x1 - x2)
+    np.testing.assert_allclose(tyre, [front + 800 * g, rear + 1300 * g], rtol=1e-12)
+
+
 def test_linearised_quarter_truck_matches_two_mass_closed_form():
     q = vehicles.quarter_truck(seat=vehicles.Seat(mass=1e-6, stiffness=1e-6, damping=0.0))
     k_s, k_t = 1.2e6, q.axles[0].tyre.stiffness
-    m_b, m_a = q.body_mass, q.axles[0].mass
+    m_b, m_a = q.mass_vector()[0], q.mass_vector()[1]    # rigid body (with the FMU leaves), rigid axle
     undamped = replace(q, axles=(replace(q.axles[0], damper=vehicles.Damper(0.0, 0.0),
                                          tyre=vehicles.Tyre(k_t, 0.0)),))
     f = sorted(m["f_Hz"] for m in undamped.modes([k_s], damped=False))[-2:]

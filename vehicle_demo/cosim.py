@@ -68,6 +68,9 @@ class SpringFMU:
         self._vr_in = [self.vars["z"].valueReference, self.vars["vz"].valueReference]
         self.i_fz = self.output_names.index("Fz")
         self.i_k = self.output_names.index("stiffness")
+        # the frame loads at the eyes (+ up): the seat force and the leaves' inertia
+        self.i_eyes = [self.output_names.index(n) for n in ("front_eye.Fz", "rear_eye.Fz")
+                       if n in self.output_names]
         self.messages: list[str] = []
         self._callbacks = _callbacks(self.messages)
         self.unzip_dir = str(extract(str(self.path)))
@@ -340,11 +343,16 @@ def simulate(model: Vehicle, road: RoadProfile, speed_m_s: float, duration_s: fl
         i_fz = [f.i_fz for f in fmus]
         i_k = [f.i_k for f in fmus]
 
+        def frame_loads(out):       # per spring: the eyes' frame loads (Fz without them)
+            return np.array([o[f.i_eyes].sum() if len(f.i_eyes) == 2 else o[f.i_fz]
+                             for o, f in zip(out, fmus)])
+
         def record(k, q, v, out, vz):
             t = k * dt
             z = np.array([f.z for f in fmus])
             force = n_springs * np.array([o[i] for o, i in zip(out, i_fz)])
-            acc, tyre, damper = model.accelerations(q, v, force, zr_h[:, 2 * k], vr_h[:, 2 * k])
+            acc, tyre, damper = model.accelerations(q, v, force, zr_h[:, 2 * k], vr_h[:, 2 * k],
+                                                    n_springs * frame_loads(out))
             a_x = -model.seat.height * acc[1] if model.has_pitch else 0.0
             veh[k] = np.concatenate(([t, x0 + speed_m_s * t], q, v, acc, zr_h[:, 2 * k], tyre, damper,
                                      force, z, [acc[-1], model.floor_motion(acc), a_x]))
@@ -359,12 +367,14 @@ def simulate(model: Vehicle, road: RoadProfile, speed_m_s: float, duration_s: fl
                    disable=not progress, mininterval=0.5)
         for k in range(n_steps):
             fz = np.array([o[i] for o, i in zip(out, i_fz)])
+            fe = frame_loads(out)
             kz = np.array([max(o[i], 0.0) for o, i in zip(out, i_k)]) if use_stiffness else 0.0
             z_k = np.array([f.z for f in fmus])
 
             def rhs(j, qq, vv):      # j: index on the half-step grid
-                force = n_springs * (fz + kz * (d_static + model.deflection(qq) - z_k))
-                return vv, model.accelerations(qq, vv, force, zr_h[:, j], vr_h[:, j])[0]
+                dk = kz * (d_static + model.deflection(qq) - z_k)
+                return vv, model.accelerations(qq, vv, n_springs * (fz + dk), zr_h[:, j], vr_h[:, j],
+                                               n_springs * (fe + dk))[0]
 
             k1q, k1v = rhs(2 * k, q, v)
             k2q, k2v = rhs(2 * k + 1, q + 0.5 * dt * k1q, v + 0.5 * dt * k1v)

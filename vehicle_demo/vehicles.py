@@ -8,6 +8,16 @@ FMU's ``z``) is ``d_j = d_j0 + z_axle_j - (z_body + x_j * pitch)``.
 
 Per axle the leaf springs (``springs`` of them, left and right, in parallel) come from
 the FMU; dampers are degressive and asymmetric; the tyres lose contact (force ≥ 0).
+
+Spring mass, counted once: an axle's ``mass`` is the vehicle's data (axle, wheels and half
+the springs), but the FMU's leaves outside the clamp (``leaf_mass`` per spring) move in
+the FMU. The rigid axle is therefore ``mass − springs·leaf_mass``; the FMU computes the
+leaves' inertia relative to the frame (its eyes are fixed), and their motion with the
+frame is the body's: ``leaf_mass`` rides with the body in ``mass_vector`` (and the pitch
+inertia, at the axle's x). The body takes the frame loads at the eyes, the axle the seat
+force; the two differ by the leaves' relative inertia. Gravity stays as in the data (the
+FMU has none): the leaves' weight is on the axle, so the static spring and tyre loads are
+the data's.
 The driver sits on a suspended seat on the cab floor ahead of the front axle
 (cab-over); the cab is rigid on the frame.
 
@@ -82,6 +92,12 @@ class Axle:
     damper: Damper
     spring_design: str      # leaf-spring design of this axle (name or TOML path)
     springs: int = 2        # leaf springs in parallel (left + right)
+    leaf_mass: float = 0.0  # kg per spring: the leaves outside the clamp, which the FMU moves
+
+    @property
+    def rigid_mass(self) -> float:
+        """The axle's rigid mass (kg): ``mass`` less the leaves the FMUs carry."""
+        return self.mass - self.springs * self.leaf_mass
 
 
 @dataclass(frozen=True)
@@ -116,7 +132,7 @@ class Vehicle:
             problems.append(f"a pitch-plane model needs >= 2 axles, got {len(self.axles)}")
         for ax in self.axles:
             for what, value in (("mass", ax.mass), ("tyre.stiffness", ax.tyre.stiffness),
-                                ("springs", ax.springs)):
+                                ("springs", ax.springs), ("rigid_mass", ax.rigid_mass)):
                 if not value > 0:
                     problems.append(f"axle {ax.name}: {what} = {value!r}: must be > 0")
         if problems:
@@ -154,10 +170,24 @@ class Vehicle:
         """Distance (m) of each axle behind the first axle: the road delay lengths."""
         return self.axle_x[0] - self.axle_x
 
+    @property
+    def leaf_masses(self) -> np.ndarray:
+        """The FMU leaves' mass of each axle, all its springs (kg), (n_axles,)."""
+        return np.array([a.springs * a.leaf_mass for a in self.axles])
+
     def mass_vector(self) -> np.ndarray:
-        """Diagonal of the mass matrix (kg, kg·m²), shape (n_dof,)."""
-        pitch = [self.pitch_inertia] if self.has_pitch else []
-        return np.array([self.body_mass] + pitch + [a.mass for a in self.axles] + [self.seat.mass])
+        """Diagonal of the mass matrix (kg, kg·m²), shape (n_dof,): the body with the
+        FMU leaves' mass (their motion with the frame), the rigid axles, the seat."""
+        leaves = self.leaf_masses
+        pitch = [self.pitch_inertia + float(np.dot(leaves, self.axle_x ** 2))] if self.has_pitch else []
+        return np.array([self.body_mass + leaves.sum()] + pitch
+                        + [a.rigid_mass for a in self.axles] + [self.seat.mass])
+
+    def total_mass(self) -> float:
+        """Everything that moves (kg): the translational entries of ``mass_vector`` and the
+        FMU leaves (in the body's entry): equal to the data, body + axles + seat."""
+        m = self.mass_vector()
+        return float(m[0] + m[self._axle_slice].sum() + m[-1])
 
     # ----------------------------------------------------------- kinematics
     def _body_point(self, q, x):
@@ -197,7 +227,8 @@ class Vehicle:
         """Per-axle parameters as arrays (n_axles,), for the vectorised equations."""
         ax = self.axles
         return dict(
-            x=self.axle_x, mass=np.array([a.mass for a in ax]), mass_vector=self.mass_vector(),
+            x=self.axle_x, weight=np.array([a.mass for a in ax]) * self.gravity,
+            mass_vector=self.mass_vector(),
             k_t=np.array([a.tyre.stiffness for a in ax]), c_t=np.array([a.tyre.damping for a in ax]),
             static_tyre=self.static_tyre_loads())
 
@@ -205,17 +236,19 @@ class Vehicle:
         """Damper force of each axle (N) at deflection rates ``rate`` (m/s, (n_axles,))."""
         return np.array([float(a.damper.force(r)) for a, r in zip(self.axles, rate)])
 
-    def accelerations(self, q, v, spring_force, zr, vr):
+    def accelerations(self, q, v, spring_force, zr, vr, frame_force=None):
         """Generalised accelerations and the contact forces.
 
         ``q``, ``v``: (n_dof,) state; ``spring_force``: (n_axles,) total leaf-spring force
-        of each axle (N, + carries load); ``zr``, ``vr``: (n_axles,) road elevation and
-        rate under each axle (m, m/s). Returns ``(acc (n_dof,), tyre (n_axles,), damper
-        (n_axles,))`` in SI.
+        of each axle at the seats (N, + carries load); ``frame_force``: (n_axles,) the
+        springs' loads on the frame at the eyes (N, + up; None: ``spring_force``, massless
+        springs); ``zr``, ``vr``: (n_axles,) road elevation and rate under each axle (m,
+        m/s). Returns ``(acc (n_dof,), tyre (n_axles,), damper (n_axles,))`` in SI.
         """
         g, p, ax = self.gravity, self._arrays, self._axle_slice
         damper = self.damper_forces(v[ax] - self._body_point(v, p["x"]))
-        susp = spring_force + damper                                   # on body (up)
+        on_axle = spring_force + damper                                # on axle (down)
+        susp = (spring_force if frame_force is None else frame_force) + damper   # on body (up)
         # tyre: static load + radial compression change, no tension (lift-off)
         tyre = np.maximum(0.0, p["static_tyre"] + p["k_t"] * (zr - q[ax]) + p["c_t"] * (vr - v[ax]))
         seat = self.seat
@@ -225,7 +258,7 @@ class Vehicle:
         f[0] = susp.sum() - f_seat - self.body_mass * g
         if self.has_pitch:
             f[1] = np.dot(p["x"], susp) - seat.x * f_seat
-        f[ax] = tyre - susp - p["mass"] * g
+        f[ax] = tyre - on_axle - p["weight"]
         f[-1] = f_seat - seat.mass * g
         return f / p["mass_vector"], tyre, damper
 
@@ -294,16 +327,26 @@ TYRE_DAMPING = 0.5e3             # N·s/m per tyre (small; radial truck tyre, as
 CG_TO_FRONT = 2.788              # m
 
 
+def fmu_leaf_mass(design: str) -> float:
+    """Mass (kg) of the leaves outside the clamp of one spring of ``design``: what its FMU
+    moves (``LeafSpring.mass``, from the mesh without compiling the model)."""
+    from leafspring_fmu.design import load_design
+    from leafspring_fmu.geometry import build_mesh
+    return float(build_mesh(load_design(design)).mass_node.sum())
+
+
 def front_axle(spring: str = FRONT_SPRING) -> Axle:
-    """Front beam axle: 0.8 t, two single tyres, two dampers (issue #5; assumption)."""
+    """Front beam axle: 0.8 t with half its springs, two single tyres, two dampers (issue
+    #5; assumption)."""
     return Axle("front", CG_TO_FRONT, 800.0, Tyre(2 * TYRE_RATE, 2 * TYRE_DAMPING),
-                Damper(compression=15e3, rebound=45e3), spring)
+                Damper(compression=15e3, rebound=45e3), spring, leaf_mass=fmu_leaf_mass(spring))
 
 
 def rear_axle(spring: str = REAR_SPRING) -> Axle:
-    """Rear drive axle: 1.3 t, twin tyres (4), two dampers (issue #5; assumption)."""
+    """Rear drive axle: 1.3 t with half its springs, twin tyres (4), two dampers (issue #5;
+    assumption)."""
     return Axle("rear", CG_TO_FRONT - WHEELBASE, 1300.0, Tyre(4 * TYRE_RATE, 4 * TYRE_DAMPING),
-                Damper(compression=25e3, rebound=75e3), spring)
+                Damper(compression=25e3, rebound=75e3), spring, leaf_mass=fmu_leaf_mass(spring))
 
 
 def half_truck(front_spring: str = FRONT_SPRING, rear_spring: str = REAR_SPRING,

@@ -296,8 +296,9 @@ class LeafSpringSlave(Fmi2Slave):
             try:
                 spring = self._new_spring((bool(v["quasi_static"]), bool(v["seat_x_prescribed"])))
                 spring.set_parameters(**self._model_parameters())
-                if v["z"] != 0.0 or v["theta"] != 0.0:
-                    spring.preload(v["z"], theta=v["theta"])
+                x = v["x"] if v["seat_x_prescribed"] else None
+                if v["z"] != 0.0 or v["theta"] != 0.0 or x:
+                    spring.preload(v["z"], theta=v["theta"], x=x)
             except DesignError as exc:
                 problems += exc.problems
             except (ConvergenceError, ValueError, OSError) as exc:

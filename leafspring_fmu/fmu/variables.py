@@ -80,7 +80,8 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
                  "m/s", "mm/s", start=0.0),
         Variable("x", "input", "continuous", "Real",
                  "seat fore-aft displacement, + forward; used only when seat_x_prescribed "
-                 "(the installed state has x = 0, the first step ramps to x)",
+                 "(initialization loads the spring to z with the seat moving linearly to x; "
+                 "within a step the seat ramps to x + vx*h)",
                  "m", "mm", start=0.0),
         out("Fz", "Fz", "N", "vertical spring force at the seat, + when carrying load"),
         out("Fx", "Fx", "N", "fore-aft force at the seat"),

@@ -334,3 +334,66 @@ def test_compare_command_shows_what_friction_does_in_the_vehicle(fmus, tmp_path,
     for r in rows:
         assert float(r["k_diagonal_front_N_per_mm"]) > 0.0
     assert (out / "compare.png").stat().st_size > 10_000
+
+
+# ------------------------------------------------------------------ braking and traction
+
+@pytest.fixture(scope="module", params=[("brake", 5.0), ("drive", 2.0)], ids=["brake", "drive"])
+def longitudinal(request, fmus):
+    from vehicle_demo import braking
+    mode, rate = request.param
+    paths = {"front": fmus["taper-4leaf"], "rear": fmus["taper-rear"]}
+    return braking.simulate_longitudinal(paths, rate, mode, duration_s=1.8, dt=2.5e-4)
+
+
+def test_axle_moment_and_force_balance_close_at_steady_deceleration(longitudinal):
+    """Braking at 5 m/s² (drive: 2 m/s² on the rear axle): held for 1.1 s, over the last
+    0.8 s every axle's ground moment R·F (F = share·M·a, M the vehicle's total mass) is
+    balanced within 2 % by what its springs put on it — the FMUs' wind-up moments My and
+    the seat forces' moments about the axle centre — and its fore-aft ground force and
+    inertia by the springs' seat forces Fx."""
+    from vehicle_demo import braking
+    r = longitudinal
+    window = r.vehicle["time_s"] >= r.vehicle["time_s"][-1] - 0.8
+    total = r.model.vehicle.total_mass()
+    assert total == pytest.approx(16190.0)
+    sign = 1.0 if r.mode == "brake" else -1.0
+    balance = braking.axle_balance(r, window_s=0.8)
+    for j, axle in enumerate(r.model.vehicle.axles):
+        share = r.shares[axle.name]
+        ground = -sign * share * total * r.a_target
+        b = balance[axle.name]
+        assert b["brake_moment_Nm"] == pytest.approx(braking.WHEEL_RADIUS * ground, rel=1e-9, abs=1e-9)
+        s = r.springs[axle.name]
+        if share == 0.0:                            # the front axle does not drive
+            assert abs(b["spring_moment_Nm"]) < 0.02 * abs(balance["rear"]["brake_moment_Nm"])
+            continue
+        assert abs(b["closure"]) < 0.02, b
+        # fore-aft: n·ΔFx = F + m_a·a (the axle decelerates with the vehicle)
+        m_a = r.model.mass_vector()[2 + j]
+        fx = axle.springs * (s["Fx"][window].mean() - s["Fx"][0])
+        assert fx == pytest.approx(ground + sign * m_a * r.a_target, rel=0.02)
+        # braking winds the seat front-down (θ > 0), traction the other way; My is the
+        # moment the seat applies (counter-clockwise), so it has the opposite sign
+        theta = r.vehicle[f"windup_{axle.name}_deg"][window].mean()
+        assert np.sign(theta) == sign and np.sign(s["My"][window].mean()) == -sign
+        assert 0.2 < abs(theta) < 6.0
+
+
+def test_brake_command_writes_windup_histories(fmus, tmp_path, capsys):
+    out = tmp_path / "brake"
+    assert main(["brake", "--speed-kmh", "60", "--decel-ms2", "5", "--duration-s", "1.8",
+                 "--out", str(out), "--no-progress",
+                 "--fmu-dir", str(fmus["taper-4leaf"].parent)]) == 0
+    text = capsys.readouterr().out
+    assert "wind-up deg" in text and "tramp Hz" in text
+    summary = json.loads((out / "brake_summary.json").read_text())
+    assert set(summary["axles"]) == {"front", "rear"}
+    header = (out / "brake_vehicle.csv").read_text().splitlines()[0].split(",")
+    assert {"time_s", "windup_front_deg", "windup_rear_deg", "balance_front_Nm"} <= set(header)
+    header = (out / "brake_spring_front.csv").read_text().splitlines()[0].split(",")
+    assert {"theta_rad", "x_m", "My_Nm", "Fx_N", "stress.max_Pa"} <= set(header)
+    assert (out / "brake_windup.png").stat().st_size > 10_000
+    assert main(["brake", "--decel-ms2", "12", "--dt-ms", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--decel-ms2 12: allowed (0, 10]" in err and "--dt-ms 1: allowed [0.05, 0.25]" in err

@@ -17,6 +17,8 @@ COMMANDS = {
     "compare": ("vehicle_demo.commands.compare", "taper vs frictionless vs multi-leaf spring in the truck"),
     "durability": ("vehicle_demo.commands.durability", "load histories, rainflow, damage, RPC III export"),
     "fatigue": ("vehicle_demo.commands.fatigue", "rainflow counts and damage of a stress history"),
+    "brake": ("vehicle_demo.commands.brake", "braking: axle wind-up and tramp in the leaf springs"),
+    "drive": ("vehicle_demo.commands.drive", "traction: axle wind-up and tramp in the leaf springs"),
 }
 
 

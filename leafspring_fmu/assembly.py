@@ -56,15 +56,19 @@ class DofMap:
 
 
 def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: bool,
-                  rear_fixed_z: bool, contact_elems: np.ndarray) -> DofMap:
+                  rear_fixed_z: bool, contact_elems: np.ndarray,
+                  front_frame: int | None = None) -> DofMap:
     """Number the DOFs. ``extra_nodes_X0`` are frame nodes (fully fixed, e.g. a shackle
-    pivot); ``contact_elems`` (n_c, n_cand) lists every master element a contact may use,
-    so the band covers them."""
+    pivot or an eye bushing's frame side); ``contact_elems`` (n_c, n_cand) lists every
+    master element a contact may use, so the band covers them. ``front_frame``: the frame
+    node of a front eye on a radial bushing (the eye's x and z are then unknowns and the
+    frame loads ``front_eye`` are read at that node), None: the eye is pinned."""
     n_node = mesh.n_node + len(extra_nodes_X0)
     status = np.zeros((n_node, 3), dtype=int)          # 0 unknown, 1 known
     clamp = mesh.clamp_nodes
     status[clamp] = 1
-    status[mesh.front_eye, :2] = 1
+    if front_frame is None:
+        status[mesh.front_eye, :2] = 1
     status[mesh.n_node:] = 1
     if rear_fixed_z:
         pass    # rear z is held by a penalty spring (it stays an unknown)
@@ -84,7 +88,8 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
         blocks.append(node_dofs[nodes].reshape(1, -1))
     kl, reach = envelope([scatter_of[b] for b in blocks], n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
-                  seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
+                  seat_z=seat_z,
+                  front_eye=tuple(node_dofs[mesh.front_eye if front_frame is None else front_frame, :2]),
                   rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach,
                   seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
 
@@ -296,6 +301,28 @@ def fold_clamp(R, clamp):
         R[sz] = 0.0
 
 
+@callee
+def bushing_forces(bushings, u, v, c_factor):
+    """Forces (m, 6) and tangents (m, 6, 6) of the eye bushings (``records.Bushings``) at
+    u, v (n_all,): per DOF pair (frame, eye) a spring rate·(u_eye − u_frame) plus
+    damping·(v_eye − v_frame); c_factor = ∂u̇/∂u."""
+    m = bushings.dofs.shape[0]
+    f = np.zeros((m, 6))
+    K = np.zeros((m, 6, 6))
+    for e in range(m):
+        for j in range(3):
+            a, b = bushings.dofs[e, j], bushings.dofs[e, 3 + j]
+            force = bushings.rate[e, j] * (u[b] - u[a]) + bushings.damping[e, j] * (v[b] - v[a])
+            f[e, j] = -force
+            f[e, 3 + j] = force
+            k = bushings.rate[e, j] + c_factor * bushings.damping[e, j]
+            K[e, j, j] = k
+            K[e, 3 + j, 3 + j] = k
+            K[e, j, 3 + j] = -k
+            K[e, 3 + j, j] = -k
+    return f, K
+
+
 @kernel
 def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
@@ -329,6 +356,10 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
         f_l, K_l, _, _ = corotational(link.X0a, link.X0b, Ul[:, :3], Ul[:, 3:], link.EA, link.kb,
                                       still[:, :3], still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(link.dofs, f_l, K_l, link.targets, R, buf, with_tangent)
+    bushings = system.bushings
+    if bushings.dofs.shape[0] > 0:
+        f_b, K_b = bushing_forces(bushings, u, v, c_factor)
+        _scatter_mapped(bushings.dofs, f_b, K_b, bushings.targets, R, buf, with_tangent)
     c = system.contact
     fc, Kc, Cc, gap, Fn, S, ft, stick, xi = _contact_kernel(
         c.X0, _gather(u, c.dofs), _gather(v, c.dofs), c.offset, c.side, c.arc0, c.len0,
@@ -348,7 +379,8 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
         fs, Ks, s_ft, s_S, s_stick, s_N = joints_slider(
             u[rx], u[rz], sslider[0], sslider[1], sslider[2] > 0.5, system.slider_mu_s,
             system.slider_mu_d, system.friction_code, law.stick_stiffness, dt,
-            law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor)
+            law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor,
+            system.slider.penalty)
         _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2),
                         system.slider.targets, R, buf, with_tangent)
     fold_clamp(R, system.clamp)

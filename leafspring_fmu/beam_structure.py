@@ -40,9 +40,16 @@ class BeamStructure(CompiledStructure):
         self.shackle = d.mounting.rear == "shackle"
         self.has_slider = not self.shackle
         eye = mesh.X0[mesh.rear_eye]
-        # tension shackle: the frame pin hangs the link below the eye
-        self._extra_X0 = (np.array([[eye[0], eye[1] - d.mounting.shackle_length]])
-                          if self.shackle else np.zeros((0, 2)))
+        # frame nodes: the tension shackle's frame pin (it hangs the link below the eye),
+        # then a frame node at every eye with a bushing (``bushing_elements``)
+        extra = [[eye[0], eye[1] - d.mounting.shackle_length]] if self.shackle else []
+        fb, rb = d.mounting.front_bushing, d.mounting.rear_bushing
+        self._frame_node = {}
+        for side, bushing, node in (("front", fb, mesh.front_eye), ("rear", rb, mesh.rear_eye)):
+            if not bushing.rigid:
+                self._frame_node[side] = mesh.n_node + len(extra)
+                extra.append(mesh.X0[node])
+        self._extra_X0 = np.array(extra, dtype=float).reshape(-1, 2)
         n_c = self.n_contacts = len(mesh.contact_slave)
         self.contact_elem0 = mesh.contact_elem0
         half_of_elem = np.zeros(mesh.n_elem, dtype=int)
@@ -55,7 +62,9 @@ class BeamStructure(CompiledStructure):
                         dtype=int).reshape(n_c, 2 * CONTACT_CANDIDATES + 1)
         self.cand_lo, self.cand_hi = cand.min(axis=1), cand.max(axis=1)
         self.dofs = build_dof_map(mesh, self._extra_X0, seat_x_prescribed=self.seat_x_prescribed,
-                                  rear_fixed_z=not self.shackle, contact_elems=cand)
+                                  rear_fixed_z=not self.shackle, contact_elems=cand,
+                                  front_frame=(self._frame_node["front"] if fb.radial is not None
+                                               else None))
         self.asm = BandedAssembler(self.dofs)
         self.output_layout = OutputLayout(len(d.leaves), len(d.gauges))
         nd = self.dofs.node_dofs
@@ -86,14 +95,18 @@ class BeamStructure(CompiledStructure):
         if self.shackle:
             pivot = mesh.n_node
             link_dofs = np.concatenate([nd[pivot], nd[mesh.rear_eye]])[None, :]
-            self._link = BeamLeaves(link_dofs, self._extra_X0, mesh.X0[[mesh.rear_eye]],
-                                    np.array([joints.SHACKLE_AXIAL_STIFFNESS]), np.zeros((1, 2, 2)),
-                                    self.asm.targets(link_dofs))
+            self._link = BeamLeaves(link_dofs, self._extra_X0[:1], mesh.X0[[mesh.rear_eye]],
+                                    np.array([joints.shackle_axial_stiffness(d.mounting)]),
+                                    np.zeros((1, 2, 2)), self.asm.targets(link_dofs))
             slider = np.zeros(0, dtype=np.int64)
         else:
             self._link = NO_LINK
             slider = np.array(self.dofs.rear_eye, dtype=np.int64)
-        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)))
+        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)),
+                              joints.slider_penalty(d.mounting))
+        self._bushings = joints.bushing_elements(
+            d.mounting, {side: (nd[node], nd[{"front": mesh.front_eye, "rear": mesh.rear_eye}[side]])
+                         for side, node in self._frame_node.items()}, self.asm.targets)
         self.set_laws(d)
 
     # ------------------------------------------------------------------ parameters
@@ -123,7 +136,7 @@ class BeamStructure(CompiledStructure):
             contacts = Contacts(X0c, offc, dofs_c, arc0, len0, self._contact_side,
                                 self.asm.targets(dofs_c))
             system = self._systems[key] = make_system(self, self._leaves, self._link, contacts,
-                                                      self._slider, self._clamp_arm)
+                                                      self._slider, self._clamp_arm, self._bushings)
         return system
 
     def _constants(self, state):

@@ -87,10 +87,25 @@ class Geometry:
 
 
 @dataclass(frozen=True)
+class Bushing:
+    """A rubber bushing in an eye (SI); ``radial`` None: a rigid pin."""
+    radial: Optional[float] = None   # N/m, the same in x and z
+    torsional: float = 0.0           # N·m/rad about the pin
+    damping: float = 0.0             # N·s/m radial (and the torsional rate's β-equivalent: none)
+
+    @property
+    def rigid(self) -> bool:
+        return self.radial is None and self.torsional == 0.0
+
+
+@dataclass(frozen=True)
 class Mounting:
     front: str = "pin"
     rear: str = "slider"
     shackle_length: float = 0.12
+    front_bushing: Bushing = field(default_factory=Bushing)
+    rear_bushing: Bushing = field(default_factory=Bushing)
+    pin_radius: float = 0.0          # m, shackle link pins (friction torque μ·|F|·r)
 
 
 @dataclass(frozen=True)
@@ -204,6 +219,25 @@ class _Reader:
                                      f"(allowed: {', '.join(sorted(known))})")
 
 
+BUSHING_KEYS = ("bushing_radial_N_per_mm", "bushing_torsional_N_m_per_deg", "bushing_damping_N_s_per_mm")
+
+
+def _bushing(r: "_Reader", mt: dict, side: str) -> Bushing:
+    """The eye bushing of ``side`` ("front_" or "rear_"): its own keys, else the ones of
+    both eyes (no prefix); no radial rate: a rigid pin."""
+    def value(key, lo_open):
+        name = side + key if side + key in mt else key
+        if name not in mt:
+            return None
+        return r.number(mt, "mounting", name, None, 0.0, 1e9, lo_open=lo_open)
+    radial = value("bushing_radial_N_per_mm", True)
+    torsional = value("bushing_torsional_N_m_per_deg", True)
+    damping = value("bushing_damping_N_s_per_mm", False)
+    return Bushing(radial=None if radial is None else radial * 1e3,
+                   torsional=0.0 if torsional is None else math.degrees(torsional),
+                   damping=0.0 if damping is None else damping * 1e3)
+
+
 def _table(doc: dict, key: str, problems: list[str]) -> dict:
     value = doc.get(key, {})
     if not isinstance(value, dict):
@@ -292,11 +326,15 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
                          f"(0, {leaves[i - 1].length(side) / MM:g}] (not longer than the leaf above)")
 
     mt = _table(doc, "mounting", p)
-    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm"})
+    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm", "pin_radius_mm",
+                               *(f"{side}{key}" for side in ("", "front_", "rear_")
+                                 for key in BUSHING_KEYS)})
     mounting = Mounting(
         front=r.choice(mt, "mounting", "front", "pin", ("pin",)),
         rear=r.choice(mt, "mounting", "rear", "slider", REAR_MOUNTS),
         shackle_length=r.number(mt, "mounting", "shackle_length_mm", 120.0, 0.0, 1000.0, lo_open=True) * MM,
+        front_bushing=_bushing(r, mt, "front_"), rear_bushing=_bushing(r, mt, "rear_"),
+        pin_radius=r.number(mt, "mounting", "pin_radius_mm", 0.0, 0.0, 100.0) * MM,
     )
 
     c = _table(doc, "contact", p)

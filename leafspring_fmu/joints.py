@@ -1,6 +1,8 @@
-"""Frame joints of the rear eye: the fore-aft slider with Coulomb friction (paper) and
-the swinging shackle link (a pinned axial link, built from the beam kernel in model.py).
-The front eye pin and the seat are DOF constraints (assembly.py).
+"""Frame joints of the eyes: the rear eye's fore-aft slider with Coulomb friction (paper)
+and swinging shackle link (a pinned axial link, built from the beam kernel), and the eye
+bushings (``bushing_elements``: linear springs and dampers from a frame node to the eye,
+``assembly.bushing_forces``). A rigid front eye pin and the seat are DOF constraints
+(assembly.py).
 
 Slider: the eye's vertical DOF is held by a stiff penalty spring k_p (its force is the
 joint's normal force N = k_p·|u_z|); the fore-aft DOF carries the friction force of the
@@ -12,6 +14,7 @@ import numpy as np
 
 from .friction import friction_force
 from .jit import kernel
+from .records import Bushings
 
 SLIDER_PENALTY = 1e11           # N/m: 0.15 µm of play at 15 kN
 SHACKLE_AXIAL_STIFFNESS = 1e10  # N (EA of the link)
@@ -19,9 +22,10 @@ SHACKLE_AXIAL_STIFFNESS = 1e10  # N (EA of the link)
 
 @kernel
 def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t,
-           vz=0.0, beta_d=0.0, c_factor=0.0):
+           vz=0.0, beta_d=0.0, c_factor=0.0, penalty=SLIDER_PENALTY):
     """Slider forces at the rear eye displacement (ux, uz) and vertical velocity vz; the
-    penalty spring is damped like the leaves (β_d·k_p, c_factor = ∂u̇/∂u for the tangent).
+    vertical spring ``penalty`` (N/m: SLIDER_PENALTY, or the rear eye's bushing rate) is
+    damped like the leaves (β_d·k_p, c_factor = ∂u̇/∂u for the tangent).
     Returns f (2,) = [friction, normal], K (2, 2), f_t, S, stick, N."""
     h = 1e-30
     K = np.zeros((2, 2))
@@ -30,14 +34,52 @@ def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t
     for p in range(2):
         x = ux + (1j * h if p == 0 else 0.0)
         z = uz + (1j * h if p == 1 else 0.0)
-        N = SLIDER_PENALTY * (z if z.real >= 0.0 else -z)
+        N = penalty * (z if z.real >= 0.0 else -z)
         f_t, stick = friction_force(model, f_old + 0.0j, x - S_old, N, stick_old, mu_s, mu_d,
                                     k_t, dt, v_s, v_t)
         K[0, p] = f_t.imag / h
-        K[1, p] = SLIDER_PENALTY * z.imag / h
+        K[1, p] = penalty * z.imag / h
         if p == 0:
             f[0] = f_t.real
-            f[1] = SLIDER_PENALTY * (uz + beta_d * vz)
+            f[1] = penalty * (uz + beta_d * vz)
             f_t0, stick0, N0 = f_t.real, stick, N.real
-    K[1, 1] += SLIDER_PENALTY * beta_d * c_factor
+    K[1, 1] += penalty * beta_d * c_factor
     return f, K, f_t0, ux, stick0, N0
+
+
+def slider_penalty(mounting) -> float:
+    """The slider's vertical spring (N/m): the rear eye's radial bushing rate, else
+    SLIDER_PENALTY (a rigid eye pin on the slider). The bushing's fore-aft compliance, in
+    series with the slider's friction, is left out."""
+    radial = mounting.rear_bushing.radial
+    return SLIDER_PENALTY if radial is None else float(radial)
+
+
+def shackle_axial_stiffness(mounting) -> float:
+    """EA (N) of the shackle link: SHACKLE_AXIAL_STIFFNESS, in series with the rear eye's
+    radial bushing rate along the link (the link carries an axial force only)."""
+    radial = mounting.rear_bushing.radial
+    if radial is None:
+        return SHACKLE_AXIAL_STIFFNESS
+    length = mounting.shackle_length
+    return length / (length / SHACKLE_AXIAL_STIFFNESS + 1.0 / radial)
+
+
+def bushing_elements(mounting, nodes, targets) -> Bushings:
+    """The eye bushings of ``mounting`` as ``records.Bushings``. nodes: side ("front",
+    "rear") → (the frame node's DOFs (3,), the eye node's DOFs (3,)) of every eye with a
+    bushing; targets: ``BandedAssembler.targets``. The front eye's bushing acts in x, z
+    (radial rate and damping) and about the pin (torsional); the rear eye's radial rate
+    is the slider's vertical spring or in the shackle link (``slider_penalty``,
+    ``shackle_axial_stiffness``), so its element acts about the pin only."""
+    dofs, rate, damping = [], [], []
+    for side, (frame, eye) in nodes.items():
+        b = mounting.front_bushing if side == "front" else mounting.rear_bushing
+        radial = 0.0 if b.radial is None or side == "rear" else b.radial
+        c = 0.0 if side == "rear" else b.damping
+        dofs.append(np.concatenate([frame, eye]))
+        rate.append([radial, radial, b.torsional])
+        damping.append([c, c, 0.0])
+    dofs = np.array(dofs, dtype=np.int64).reshape(-1, 6)
+    return Bushings(dofs, np.array(rate, dtype=float).reshape(-1, 3),
+                    np.array(damping, dtype=float).reshape(-1, 3), targets(dofs))

@@ -77,6 +77,16 @@ class Slider(NamedTuple):
     """The rear-eye slider: its (x, z) DOFs, or none (shackle)."""
     dofs: np.ndarray          # (2,) or (0,) int
     targets: np.ndarray       # (1, 2, 2) or (0, 2, 2)
+    penalty: float = 1e11     # N/m: the vertical spring (``joints.SLIDER_PENALTY``, or a bushing)
+
+
+class Bushings(NamedTuple):
+    """Eye bushings: linear springs and dampers from a frame node to an eye node
+    (``assembly.bushing_forces``); none: rigid pins."""
+    dofs: np.ndarray          # (m, 6) int: the frame node's x, z, θ, then the eye node's
+    rate: np.ndarray          # (m, 3) N/m, N/m, N·m/rad
+    damping: np.ndarray       # (m, 3) N·s/m, N·s/m, N·m·s/rad
+    targets: np.ndarray       # (m, 6, 6)
 
 
 class Clamp(NamedTuple):
@@ -107,6 +117,7 @@ class System(NamedTuple):
     cand_hi: np.ndarray
     reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
     clamp: Clamp              # the clamp nodes and the seat they follow
+    bushings: Bushings        # the eye bushings (no elements: rigid pins)
 
 
 class History(NamedTuple):

@@ -27,7 +27,6 @@ from .assembly import TANGENT, assemble_system
 from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
 from .outputs import ENERGY, FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL
-from .joints import SLIDER_PENALTY
 from .records import BeamOutputs, History, Jacobian, ModalOutputs, Motion, StepResult
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
@@ -126,7 +125,7 @@ def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
         out[REAR_FZ] = -R[idx[PIVOT_Z]]
     else:
         out[REAR_FX] = slider_ft if slider_N > 0.0 else 0.0
-        out[REAR_FZ] = SLIDER_PENALTY * u[idx[REAR_Z]]
+        out[REAR_FZ] = np.copysign(slider_N, u[idx[REAR_Z]])   # the vertical spring: k·u_z
     out[TRAVEL] = u[idx[REAR_X]]
     out[ENERGY] = energy
 

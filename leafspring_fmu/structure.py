@@ -43,7 +43,7 @@ import numpy as np
 from . import step_kernel
 from .assembly import assemble_system
 from .contact import ContactResult
-from .records import BeamLeaves, Clamp, ContactLaw, Control, History, Jacobian, System
+from .records import BeamLeaves, Bushings, Clamp, ContactLaw, Control, History, Jacobian, System
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
 from .step_kernel import commit_history, run, static_stiffness, write_outputs
 
@@ -74,7 +74,12 @@ def controls(mass_rows: np.ndarray, integrator) -> dict:
                         SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC) for qs in (False, True)}
 
 
-def make_system(structure, leaves, link, contacts, slider, clamp_arm) -> System:
+NO_BUSHINGS = Bushings(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)),
+                       np.zeros((0, 6, 6), dtype=np.int64))
+
+
+def make_system(structure, leaves, link, contacts, slider, clamp_arm,
+                bushings=NO_BUSHINGS) -> System:
     """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
     these leaves, shackle link, contacts and slider; clamp_arm (n_clamp, 2): the clamp
     nodes' free positions relative to the seat point (m), in the order of
@@ -92,7 +97,7 @@ def make_system(structure, leaves, link, contacts, slider, clamp_arm) -> System:
                   structure.cand_hi, structure.dofs.reach,
                   Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
                         np.array([structure.dofs.seat_x, structure.dofs.seat_z,
-                                  structure.dofs.seat_theta], dtype=np.int64)))
+                                  structure.dofs.seat_theta], dtype=np.int64)), bushings)
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:

@@ -290,6 +290,10 @@ class ModalStructure(CompiledStructure):
                             "rear slider only")
         if not d.leaves[0].eyes:
             problems.append("leaf[1].eyes = false: the modal fidelity needs the main leaf's eyes")
+        for side in ("front", "rear"):
+            if not getattr(d.mounting, f"{side}_bushing").rigid:
+                problems.append(f"mounting.{side}_bushing: the modal fidelity has rigid eye pins "
+                                "only (the beam fidelity has the bushings)")
         if problems:
             raise DesignError(problems)
         self.seat_x_prescribed = bool(seat_x_prescribed)

@@ -21,6 +21,7 @@ from numba.extending import overload
 from .beam import corotational
 from .contact import _contact_kernel
 from .jit import callee, kernel
+from .joints import shackle_pins
 from .joints import slider as joints_slider
 from .records import BeamLeaves, Evaluation, ModalLeaves
 from .solid.corotated import corotated_halves
@@ -350,12 +351,21 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     f_e, K_e, local, length = leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent)
     _scatter_mapped(leaves.dofs, f_e, K_e, leaves.targets, R, buf, with_tangent)
     link = system.link
+    pin_ft, pin_S, pin_stick, pin_N = np.zeros(2), np.zeros(2), np.ones(2, dtype=np.bool_), np.zeros(2)
     if link.dofs.shape[0] > 0:
         Ul = _gather(u, link.dofs)
         still = np.zeros_like(Ul)           # the link is undamped (the leaves' signature)
         f_l, K_l, _, _ = corotational(link.X0a, link.X0b, Ul[:, :3], Ul[:, 3:], link.EA, link.kb,
                                       still[:, :3], still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(link.dofs, f_l, K_l, link.targets, R, buf, with_tangent)
+        if system.pin_radius > 0.0:
+            pins = history.slider
+            f_p, K_p, pin_ft, pin_S, pin_stick, pin_N = shackle_pins(
+                Ul[0], link.X0a[0], link.X0b[0], link.EA[0], pins[3:5], pins[5:7], pins[7:9] > 0.5,
+                system.slider_mu_s, system.slider_mu_d, system.friction_code, law.stick_stiffness,
+                dt, law.stiction_velocity, law.transition_velocity, system.pin_radius)
+            _scatter_mapped(link.dofs, f_p.reshape((1, 6)), K_p.reshape((1, 6, 6)), link.targets, R,
+                            buf, with_tangent)
     bushings = system.bushings
     if bushings.dofs.shape[0] > 0:
         f_b, K_b = bushing_forces(bushings, u, v, c_factor)
@@ -385,4 +395,4 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
                         system.slider.targets, R, buf, with_tangent)
     fold_clamp(R, system.clamp)
     return Evaluation(R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
-                      s_ft, s_S, s_stick, s_N)
+                      s_ft, s_S, s_stick, s_N, pin_ft, pin_S, pin_stick, pin_N)

@@ -47,6 +47,56 @@ def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t
     return f, K, f_t0, ux, stick0, N0
 
 
+@kernel
+def shackle_pins(ue, X0a, X0b, EA, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t,
+                 radius):
+    """Coulomb friction in the shackle link's two pins (0: the eye's, 1: the frame's), each
+    with the link's axial force N as its normal force and the slip s = radius·α on the pin
+    surface, α the pin's relative rotation: the eye against the link (θ_eye − Δβ), the
+    link against the frame (Δβ, β the link's angle). The friction force f_t (the laws of
+    the interleaf contacts, conjugate to s) gives the moment f_t·radius on both sides of a
+    pin; as generalised forces f_t·∂s/∂u on the link's DOFs ue (6,) (frame pin x, z, θ,
+    eye x, z, θ). f_old, S_old, stick_old (2,): the committed history. Returns f (6,),
+    K (6, 6) (complex step: exact), f_t, S, stick, N (2,) each."""
+    h = 1e-30
+    f = np.zeros(6)
+    K = np.zeros((6, 6))
+    f_t0 = np.zeros(2)
+    S0 = np.zeros(2)
+    stick0 = np.ones(2, dtype=np.bool_)
+    N0 = np.zeros(2)
+    dx0, dz0 = X0b[0] - X0a[0], X0b[1] - X0a[1]
+    l0 = np.sqrt(dx0 * dx0 + dz0 * dz0)
+    for j in range(6):
+        u = ue + 0.0j
+        u[j] += 1j * h
+        dx, dz = dx0 + u[3] - u[0], dz0 + u[4] - u[1]
+        l2 = dx * dx + dz * dz
+        N = EA * (np.sqrt(l2) - l0) / l0
+        N = N if N.real >= 0.0 else -N
+        dbeta = np.arctan((dx0 * dz - dz0 * dx) / (dx0 * dx + dz0 * dz))
+        grad = np.zeros(6, dtype=np.complex128)         # ∂Δβ/∂ue
+        grad[0], grad[1], grad[3], grad[4] = dz / l2, -dx / l2, -dz / l2, dx / l2
+        gen = np.zeros(6, dtype=np.complex128)
+        for p in range(2):
+            alpha = u[5] - dbeta if p == 0 else dbeta
+            s = radius * alpha
+            f_t, stick = friction_force(model, f_old[p] + 0.0j, s - S_old[p], N, stick_old[p],
+                                        mu_s, mu_d, k_t, dt, v_s, v_t)
+            sign = -1.0 if p == 0 else 1.0
+            for i in range(6):
+                gen[i] += f_t * radius * sign * grad[i]
+            if p == 0:
+                gen[5] += f_t * radius
+            if j == 0:
+                f_t0[p], S0[p], stick0[p], N0[p] = f_t.real, s.real, stick, N.real
+        for i in range(6):
+            K[i, j] = gen[i].imag / h
+            if j == 0:
+                f[i] = gen[i].real
+    return f, K, f_t0, S0, stick0, N0
+
+
 def slider_penalty(mounting) -> float:
     """The slider's vertical spring (N/m): the rear eye's radial bushing rate, else
     SLIDER_PENALTY (a rigid eye pin on the slider). The bushing's fore-aft compliance, in

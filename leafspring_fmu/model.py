@@ -86,7 +86,7 @@ class Outputs(Mapping):
 
 
 _STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
-                       "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "dudz",
+                       "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "pins", "dudz",
                        "outputs")     # the State fields that are an array or a number as they are
 
 
@@ -242,7 +242,8 @@ class LeafSpring:
                            contact_f=np.zeros(n_c), contact_S=np.zeros(n_c),
                            contact_stick=np.ones(n_c, dtype=bool),
                            contact_elem=s.contact_elem0.copy(), slider_f=0.0, slider_S=0.0,
-                           slider_stick=True, energy=0.0, dudz=np.zeros(s.dofs.n_unknown))
+                           slider_stick=True, energy=0.0, pins=np.array([0.0, 0, 0, 0, 1, 1]),
+                           dudz=np.zeros(s.dofs.n_unknown))
         ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
         self.state.contact_S = ev["contact"].S.copy()
         before = copy.copy(self.state)

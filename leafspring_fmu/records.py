@@ -118,6 +118,7 @@ class System(NamedTuple):
     reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
     clamp: Clamp              # the clamp nodes and the seat they follow
     bushings: Bushings        # the eye bushings (no elements: rigid pins)
+    pin_radius: float         # m: the shackle link's pins (0: frictionless)
 
 
 class History(NamedTuple):
@@ -126,7 +127,8 @@ class History(NamedTuple):
     S: np.ndarray             # (n_c,) slip coordinate
     stick: np.ndarray         # (n_c,) bool
     elem: np.ndarray          # (n_c,) int master element
-    slider: np.ndarray        # (3,) the slider's [f, S, stick]
+    slider: np.ndarray        # (9,) the slider's [f, S, stick], then the shackle pins'
+                              # (eye, frame) [f_e, f_f, S_e, S_f, stick_e, stick_f]
 
 
 class Evaluation(NamedTuple):
@@ -149,6 +151,10 @@ class Evaluation(NamedTuple):
     slider_S: float
     slider_stick: bool
     slider_N: float
+    pin_f_t: np.ndarray       # (2,) the shackle pins' friction force (eye, frame)
+    pin_S: np.ndarray         # (2,) their slip coordinate (m on the pin)
+    pin_stick: np.ndarray     # (2,) bool
+    pin_N: np.ndarray         # (2,) their normal force: the link's axial force
 
 
 class Motion(NamedTuple):

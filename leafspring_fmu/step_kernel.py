@@ -247,8 +247,11 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
     sf, sstick, sS, sw = friction_commit(
         law, k_t, slider_old[0:1], slider_old[1:2], np.array([ev.slider_N]),
         np.array([ev.slider_f_t]), np.array([ev.slider_stick]), np.array([ev.slider_S]))
-    slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0])
-    return History(f, S_new, stick_new, elem, slider), work + sw
+    pf, pstick, pS, pw = friction_commit(law, k_t, slider_old[3:5], slider_old[5:7], ev.pin_N,
+                                         ev.pin_f_t, ev.pin_stick, ev.pin_S)   # shackle pins
+    slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0, pf[0], pf[1], pS[0], pS[1],
+                       1.0 if pstick[0] else 0.0, 1.0 if pstick[1] else 0.0])
+    return History(f, S_new, stick_new, elem, slider), work + sw + pw
 
 
 @kernel

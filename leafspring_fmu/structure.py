@@ -97,7 +97,8 @@ def make_system(structure, leaves, link, contacts, slider, clamp_arm,
                   structure.cand_hi, structure.dofs.reach,
                   Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
                         np.array([structure.dofs.seat_x, structure.dofs.seat_z,
-                                  structure.dofs.seat_theta], dtype=np.int64)), bushings)
+                                  structure.dofs.seat_theta], dtype=np.int64)), bushings,
+                  d.mounting.pin_radius if link.dofs.shape[0] else 0.0)
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:
@@ -129,6 +130,7 @@ class State:
     slider_S: float
     slider_stick: bool
     energy: float
+    pins: np.ndarray         # (6,) the shackle pins' [f_e, f_f, S_e, S_f, stick_e, stick_f]
     dudz: np.ndarray         # (n_unknown,) secant du/dz of the last quasi-static step (predictor)
     stiffness: Optional[float] = None   # static dFz/dz, computed on request from ``tangent``
     tangent: tuple = ()      # (FrictionHistory the step started from, step size): what the
@@ -151,18 +153,20 @@ class FrictionHistory:
     slider_f: float
     slider_S: float
     slider_stick: bool
+    pins: np.ndarray         # (6,) as State.pins
 
     @classmethod
     def of(cls, state) -> "FrictionHistory":
         return cls(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
-                   state.slider_f, state.slider_S, state.slider_stick)
+                   state.slider_f, state.slider_S, state.slider_stick, state.pins)
 
 
 def history_arrays(state) -> History:
     """The friction history of ``state`` (a State or FrictionHistory) as the compiled
     kernels take it (``records.History``)."""
     return History(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
-                   np.array([state.slider_f, state.slider_S, float(state.slider_stick)]))
+                   np.concatenate(([state.slider_f, state.slider_S, float(state.slider_stick)],
+                                   state.pins)))
 
 
 def commit(structure, state, ev) -> None:
@@ -175,6 +179,7 @@ def commit(structure, state, ev) -> None:
         new.f, new.S, new.stick, new.elem)
     state.slider_f, state.slider_S, state.slider_stick = (float(new.slider[0]), float(new.slider[1]),
                                                           bool(new.slider[2] > 0.5))
+    state.pins = new.slider[3:].copy()
     state.energy += work
 
 
@@ -279,14 +284,14 @@ class CompiledStructure:
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
-        slider_f, slider_S, slider_stick = slider.tolist()
-        slider_f_b, slider_S_b, slider_stick_b = slider_b.tolist()
+        slider_f, slider_S, slider_stick = slider[:3].tolist()
+        slider_f_b, slider_S_b, slider_stick_b = slider_b[:3].tolist()
         return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
                      contact_elem=elem, slider_f=slider_f, slider_S=slider_S,
-                     slider_stick=slider_stick > 0.5, energy=energy, dudz=dudz,
+                     slider_stick=slider_stick > 0.5, energy=energy, pins=slider[3:], dudz=dudz,
                      stiffness=None if stiffness is None else float(stiffness),
                      tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, slider_f_b, slider_S_b,
-                                              slider_stick_b > 0.5), h),
+                                              slider_stick_b > 0.5, slider_b[3:]), h),
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length))

@@ -96,3 +96,54 @@ def test_bad_bushing_rate_names_key_and_value(key, value):
 def test_modal_fidelity_refuses_bushings():
     with pytest.raises(DesignError, match="front_bushing: the modal fidelity has rigid eye pins"):
         LeafSpring(flat({"bushing_radial_N_per_mm": 2000.0}), fidelity="modal")
+
+
+# ---------------------------------------------------------------- shackle link and its pins
+
+PIN_RADIUS_MM = 15.0
+
+
+def shackle_spring(pin_radius_mm: float, fidelity: str = "beam", **options) -> LeafSpring:
+    """taper-4leaf on a tension shackle (120 mm), no interleaf friction: the pins are
+    the only friction (shackle coefficients 0.4 / 0.3 of the design)."""
+    from dataclasses import replace
+    from leafspring_fmu import load_design
+    d = load_design("taper-4leaf")
+    d = replace(d, mounting=replace(d.mounting, rear="shackle", pin_radius=pin_radius_mm * MM))
+    spring = LeafSpring(d, fidelity=fidelity, **options)
+    spring.set_parameters(interleaf_static=0.0, interleaf_dynamic=0.0)
+    return spring
+
+
+def loop(spring, preload=0.05, amplitude=0.01):
+    spring.quasi_static([preload], increment=2e-3)
+    r = spring.quasi_static([preload + amplitude, preload - amplitude, preload + amplitude,
+                             preload - amplitude], increment=1e-3)
+    from leafspring_fmu import rig
+    cycle = rig.last_cycle(r.z)
+    return r, rig.loop_metrics(r.z[cycle], r.Fz[cycle]), cycle
+
+
+@pytest.mark.parametrize("fidelity", ["beam", "modal"])
+def test_shackle_pin_friction_dissipates_its_loop_and_slips_at_coulomb(fidelity, tmp_path_factory):
+    options = {"cache_dir": tmp_path_factory.mktemp("reduced")} if fidelity == "modal" else {}
+    spring = shackle_spring(PIN_RADIUS_MM, fidelity, **options)
+    r, m, cycle = loop(spring)
+    dissipated = r.energy_dissipated[cycle.stop - 1] - r.energy_dissipated[cycle.start]
+    assert m.loop_area > 0.5                                      # J
+    assert m.loop_area == pytest.approx(dissipated, rel=0.03), (m.loop_area, dissipated)
+    # the last leg unloads: both pins slip, each at μ_d·N with N the link's axial force
+    f_eye, f_frame, _, _, stick_eye, stick_frame = spring.state.pins
+    N = math.hypot(r.rear_eye_Fx[-1], r.rear_eye_Fz[-1])
+    assert not stick_eye and not stick_frame
+    assert abs(f_eye) == pytest.approx(0.3 * N, rel=0.01)
+    assert abs(f_frame) == pytest.approx(0.3 * N, rel=0.01)
+    # without a pin radius the pins do not rub: no loop
+    free, mf, _ = loop(shackle_spring(0.0, fidelity, **options))
+    assert abs(mf.loop_area) < 0.01 * m.loop_area
+    assert free.energy_dissipated[-1] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_bad_pin_radius_names_key_and_value():
+    with pytest.raises(DesignError, match=r"mounting\.pin_radius_mm = -1\.0: allowed range \[0, 100\]"):
+        flat({"rear": "shackle", "pin_radius_mm": -1.0})

@@ -533,10 +533,11 @@ def test_cli_builds_modal_fmu(modal_fmu, modal_cache, tmp_path, monkeypatch, cap
         main(["build", "taper-4leaf", "--fidelity", "modal", "--resolution", "bogus",
               "-o", str(tmp_path / "x.fmu")])
     assert "invalid choice: 'bogus'" in capsys.readouterr().err
-    shackle = tmp_path / "shackle.toml"          # same leaves: the reduction is cached
-    shackle.write_text(design_path("taper-4leaf").read_text().replace('rear = "slider"', 'rear = "shackle"'))
-    assert main(["build", str(shackle), "--fidelity", "modal", "-o", str(tmp_path / "x.fmu")]) == 1
-    assert "mounting.rear = 'shackle'" in capsys.readouterr().err
+    bushed = tmp_path / "bushed.toml"            # same leaves: the reduction is cached
+    bushed.write_text(design_path("taper-4leaf").read_text().replace(
+        'rear = "slider"', 'rear = "slider"\nbushing_radial_N_per_mm = 5000.0'))
+    assert main(["build", str(bushed), "--fidelity", "modal", "-o", str(tmp_path / "x.fmu")]) == 1
+    assert "front_bushing: the modal fidelity has rigid eye pins" in capsys.readouterr().err
     assert not (tmp_path / "x.fmu").exists()
 
 

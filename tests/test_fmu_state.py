@@ -167,8 +167,8 @@ def _drop(arrays, name):
 
 LAYOUT_CASES = {   # change to a well-formed state's arrays → what the refusal says
     "u short": (lambda s: {**s, "model.u": s["model.u"][:212]},
-                "model state: array 'u' has 212 values, expected 328"),
-    "u non-finite": (lambda s: {**s, "model.u": np.where(np.arange(328) == 7, np.inf, s["model.u"])},
+                "model state: array 'u' has 212 values, expected 337"),
+    "u non-finite": (lambda s: {**s, "model.u": np.where(np.arange(337) == 7, np.inf, s["model.u"])},
                      "model state: array 'u': value inf at flat index 7, must be finite"),
     "lu shape": (lambda s: {**s, "model.jacobian.lu": s["model.jacobian.lu"][:, :47]},
                  "array 'jacobian.lu' has shape (317, 47), expected (317, 70)"),

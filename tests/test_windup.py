@@ -153,3 +153,29 @@ def test_theta_beyond_the_windup_limit_is_refused_and_the_state_kept():
         spring.dynamic([0.0, 1e-3], [1e-3, 1e-3], theta=[0.01, float("nan")])
     with pytest.raises(ValueError, match="one rotation for every deflection"):
         spring.quasi_static([1e-3, 2e-3], theta=[0.0])
+
+
+# ---------------------------------------------------------------- the modal fidelity
+
+def test_modal_fidelity_winds_up_like_the_beam(tmp_path_factory):
+    """The Craig–Bampton leaves turned with the seat: frictionless, their wind-up rate at
+    the paper's preload is the beam fidelity's within 5 % (the two differ by about 2 % in
+    the vertical rate, docs/solid.md); with friction the loop's area is the friction work
+    (energy balance)."""
+    cache = tmp_path_factory.mktemp("reduced")
+    loops = {}
+    for fidelity in ("beam", "modal"):
+        for friction in (True, False):
+            spring = LeafSpring("taper-4leaf", fidelity=fidelity,
+                                **({"cache_dir": cache} if fidelity == "modal" else {}))
+            if not friction:
+                spring.set_parameters(**FRICTIONLESS)
+            loops[fidelity, friction] = rig.windup_loop(spring, PRELOAD, math.radians(1.0),
+                                                        increment=2e-3)
+    beam, modal = loops["beam", False][1], loops["modal", False][1]
+    assert modal.dynamic_rate == pytest.approx(beam.dynamic_rate, rel=0.05), (modal, beam)
+    result, m = loops["modal", True]
+    cycle = rig.last_cycle(result.theta)
+    dissipated = result.energy_dissipated[cycle.stop - 1] - result.energy_dissipated[cycle.start]
+    assert m.loop_area == pytest.approx(dissipated, rel=0.03)
+    assert abs(modal.loop_area) < 0.02 * m.loop_area

@@ -57,6 +57,8 @@ from ..outputs import OutputLayout
 from ..records import Contacts, ModalLeaves, ModalOutputs, Slider
 from ..step_kernel import CarriedLayout, step_constants
 from ..stress import StressField
+from .. import joints
+from ..records import BeamLeaves
 from ..structure import NO_LINK, CompiledStructure, controls, make_system
 from .assembly import von_mises
 from .corotated import corotated_halves  # noqa: F401  (the kernel, also imported from here)
@@ -247,6 +249,20 @@ def half_bodies(spring: ReducedSpring) -> HalfBodies:
                       tuple(out["stress"]), tuple(out["displacement"]), leak, H, off)
 
 
+def shackle_link(structure, pivot_X0, eye_X0, pivot_dofs, eye_dofs) -> tuple:
+    """(the shackle link, the slider's DOFs) of a structure: with a shackle (pivot_dofs
+    given) a pinned axial link from the frame pin to the eye (``records.BeamLeaves``, no
+    bending) and no slider; else no link and the slider on the eye's x and z."""
+    if pivot_dofs is None:
+        return NO_LINK, np.array(eye_dofs[:2], dtype=np.int64)
+    dofs = np.concatenate([pivot_dofs, eye_dofs])[None, :].astype(np.int64)
+    link = BeamLeaves(dofs, np.asarray(pivot_X0, float).reshape(1, 2),
+                      np.asarray(eye_X0, float).reshape(1, 2),
+                      np.array([joints.shackle_axial_stiffness(structure.design.mounting)]),
+                      np.zeros((1, 2, 2)), structure.asm.targets(dofs))
+    return link, np.zeros(0, dtype=np.int64)
+
+
 # --------------------------------------------------------------------------- stress field
 @dataclass(frozen=True)
 class ModalStressField(StressField):
@@ -270,11 +286,11 @@ class ModalStructure(CompiledStructure):
     """The Craig–Bampton leaves of ``design`` as a structure back end of ``model.LeafSpring``
     (``LeafSpring(design, fidelity="modal", ...)``; the interface of ``structure.py``).
 
-    Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
+    Rear mounting: the slider, or the shackle link (``shackle_link``) with its pins'
+    friction. Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
     ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g. one shipped
     in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
-    path terms (the plain linear body in each chord frame, for the error study). Rear
-    mounting: slider only."""
+    path terms (the plain linear body in each chord frame, for the error study)."""
 
     fidelity = "modal"
 
@@ -285,9 +301,6 @@ class ModalStructure(CompiledStructure):
         self.design = d = design
         self.second_order = bool(second_order)
         problems = []
-        if d.mounting.rear != "slider":
-            problems.append(f"mounting.rear = {d.mounting.rear!r}: the modal fidelity has the "
-                            "rear slider only")
         if not d.leaves[0].eyes:
             problems.append("leaf[1].eyes = false: the modal fidelity needs the main leaf's eyes")
         for side in ("front", "rear"):
@@ -325,18 +338,21 @@ class ModalStructure(CompiledStructure):
         self.n_contacts = len(self._c_X0)
         self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
         self.cand_lo = self.cand_hi = self.contact_elem0
-        self.has_slider = True
         d_ = self.dofs
+        pivot = d_.node_dofs[self._pivot][:2] if self.shackle else (-1, -1)
         support = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,
-                            *d_.rear_eye, -1, -1], dtype=np.int64)
+                            *d_.rear_eye, *pivot], dtype=np.int64)
         hb = self.halves
         self._leaves = ModalLeaves(self._body_dofs, hb.X0, hb.n_node, hb.n_q, hb.K, hb.H,
                                    hb.offset, self.second_order, self.asm.targets(self._body_dofs))
         self._contacts = Contacts(self._c_X0, self._c_off, self._contact_dofs, self._c_arc0,
                                   self._c_len0, self._contact_side,
                                   self.asm.targets(self._contact_dofs))
-        slider = np.array(self.dofs.rear_eye, dtype=np.int64)
-        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)))
+        self._link, slider = shackle_link(self, self._pivot_X0, self._node_X0[self._rear_id],
+                                          self.dofs.node_dofs[self._pivot] if self.shackle else None,
+                                          self.dofs.node_dofs[self._rear_id])
+        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)),
+                              joints.slider_penalty(d.mounting))
         self._output_spec = ModalOutputs(support, self._seat_point0, hb.X0[:, 0, :].copy(),
                                          self._S, self._node_valid, self._node_x0,
                                          hb.leaf.astype(np.int64), self._g_half.astype(np.int64),
@@ -352,7 +368,7 @@ class ModalStructure(CompiledStructure):
         """The contact and friction laws of ``design`` (its other fields as built)."""
         self.design = design
         self.friction_code = MODEL_CODES[design.friction.model]
-        self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider,
+        self._system_ = make_system(self, self._leaves, self._link, self._contacts, self._slider,
                                     self._node_X0[self._clamp_ids] - self._seat_point0)
         self._constants_ = step_constants(self._system_, self._output_spec, self._control)
 
@@ -381,9 +397,18 @@ class ModalStructure(CompiledStructure):
         n_node = len(X)
         clamp = np.array([key[(k, "clamp")] for k in range(self.n_leaves)])
         fe, re = key[(0, "eye_front")], key[(0, "eye_rear")]
+        self._rear_id = re
+        # a tension shackle: its frame pin, a frame node hanging the link below the eye
+        self.shackle = self.design.mounting.rear == "shackle"
+        self.has_slider = not self.shackle
+        self._pivot_X0 = X[re] - np.array([0.0, self.design.mounting.shackle_length])
+        self._pivot = n_node
+        if self.shackle:
+            X = np.vstack([X, self._pivot_X0])
+            n_node += 1
         items = []
         for i in range(n_node):
-            if i in clamp:
+            if i in clamp or (self.shackle and i == self._pivot):      # the frame pin: known
                 continue
             for j in range(3):
                 if i == fe and j < 2:

@@ -7,6 +7,7 @@ field); comments of the file the design was read from are not carried over.
 from __future__ import annotations
 
 import json
+import math
 
 from ..design import Contact
 
@@ -54,7 +55,16 @@ def design_to_toml(design, header=(), comments=None) -> str:
             items += [("taper_start_mm", leaf.taper_start / MM), ("taper_end_mm", leaf.taper_end / MM)]
         items.append(("eyes", bool(leaf.eyes)))
         lines += [f"{k} = {_value(v)}" for k, v in items] + [""]
-    table("mounting", [("front", mt.front), ("rear", mt.rear), ("shackle_length_mm", mt.shackle_length / MM)])
+    mounting = [("front", mt.front), ("rear", mt.rear), ("shackle_length_mm", mt.shackle_length / MM),
+                ("pin_radius_mm", mt.pin_radius / MM)]
+    for side, b in (("front_", mt.front_bushing), ("rear_", mt.rear_bushing)):
+        if b.radial is not None:
+            mounting.append((f"{side}bushing_radial_N_per_mm", b.radial / 1e3))
+        if b.torsional > 0.0:
+            mounting.append((f"{side}bushing_torsional_N_m_per_deg", math.radians(b.torsional)))
+        if b.damping > 0.0:
+            mounting.append((f"{side}bushing_damping_N_s_per_mm", b.damping / 1e3))
+    table("mounting", mounting)
     k_mm = c.stiffness / Contact.stiffness_from_mm(1.0, c.exponent)
     table("contact", [("stiffness_N_per_mm", k_mm), ("exponent", c.exponent),
                       ("linear_stiffness_N_per_mm", c.linear_stiffness / 1e3),
@@ -67,7 +77,8 @@ def design_to_toml(design, header=(), comments=None) -> str:
                        ("stiction_velocity_mm_s", fr.friction.stiction_velocity / MM),
                        ("transition_velocity_mm_s", fr.friction.transition_velocity / MM)])
     table("mesh", [("elements_per_half_leaf", int(d.elements_per_half_leaf))])
-    table("travel", [("jounce_limit_mm", d.jounce_limit / MM), ("rebound_limit_mm", d.rebound_limit / MM)])
+    table("travel", [("jounce_limit_mm", d.jounce_limit / MM), ("rebound_limit_mm", d.rebound_limit / MM),
+                     ("windup_limit_deg", round(math.degrees(d.windup_limit), 12))])
     for gauge in d.gauges:
         lines += ["[[gauge]]", f"leaf = {int(gauge.leaf)}", f"x_mm = {_value(gauge.x / MM)}",
                   f"fibre = {_value(gauge.fibre)}", ""]

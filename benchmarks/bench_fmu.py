@@ -118,7 +118,7 @@ def time_layer(path, z):
     """The FMU loop with LeafSpring.advance stubbed (the FMU runs in this interpreter):
     the outputs stay those of the installed state."""
     return time_fmu(path, z, lambda real_step: (
-        lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False: None))
+        lambda self, h, z_end, x_end=None, quasi_static=None, stiffness=False, theta_end=None: None))
 
 
 def main(argv=None):

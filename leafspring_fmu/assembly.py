@@ -128,13 +128,20 @@ def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
         nxt += 1
     seat_theta = nxt
     nxt += 1
+    clamp = np.asarray(clamp, dtype=int)
     node_dofs[clamp, 2] = seat_theta
+    is_clamp = np.zeros(n_node, dtype=bool)
+    is_clamp[clamp] = True
     for i in range(n_node):
         for j in range(3):
-            if node_dofs[i, j] < 0:
+            if node_dofs[i, j] < 0 and not (is_clamp[i] and j < 2):
                 node_dofs[i, j] = nxt
                 nxt += 1
-    slots = node_dofs[np.asarray(clamp, dtype=int), :2].reshape(-1, 2).astype(np.int64)
+    # the clamp nodes' own x, z slots last: no tangent reaches them (it goes to the seat's
+    # DOFs), so the couplings to the known DOFs end before them (``BandedAssembler``)
+    slots = np.arange(nxt, nxt + 2 * len(clamp), dtype=np.int64).reshape(-1, 2)
+    node_dofs[clamp, :2] = slots
+    nxt += 2 * len(clamp)
     return node_dofs, extra, n_unknown, nxt, seat_x, seat_z, seat_theta, slots
 
 
@@ -176,7 +183,10 @@ class BandedAssembler:
         self.n = dofs.n_unknown
         self.kl = self.ku = dofs.kl
         self.ldab = self.kl + self.ku + 1
-        self.n_known = dofs.n_all - dofs.n_unknown
+        # the known DOFs a tangent couples to: all but the clamp slots, numbered last
+        # (``number_dofs``), whose entries go to the seat's DOFs (``DofMap.scatter_of``)
+        n_slots = 0 if dofs.clamp_slots is None else dofs.clamp_slots.size
+        self.n_known = dofs.n_all - dofs.n_unknown - n_slots
         self._targets = {}
 
     def targets(self, dofs: np.ndarray) -> np.ndarray:

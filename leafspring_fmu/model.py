@@ -445,13 +445,15 @@ class LeafSpring:
             x_end = float(self.state.u[self.dofs.seat_x]) if self.seat_x_prescribed else 0.0
         elif not math.isfinite(x_end):
             raise ValueError(f"seat fore-aft position x = {x_end!r} m: must be finite")
-        if theta_end is None:
-            theta_end = self.theta
+        if theta_end is None:                    # the seat stays turned as it is
+            rot_end = float(self.state.u[self.dofs.seat_theta])
         elif not self._rotation[0] <= theta_end <= self._rotation[1]:     # also NaN
             raise ValueError(seat_rotation_problems(self.design, theta_end)[0])
+        else:
+            rot_end = -float(theta_end)          # the model's counter-clockwise rotation
         qs = self.quasi_static_mode if quasi_static is None else bool(quasi_static)
         self.state = self._advance(self.state, float(h), float(z_end), float(x_end), qs,
-                                   with_stiffness=stiffness, rot_end=-float(theta_end))
+                                   with_stiffness=stiffness, rot_end=rot_end)
 
     # ------------------------------------------------------------------ experiments
     def quasi_static(self, path, increment: float = 0.5e-3, *, theta=None,

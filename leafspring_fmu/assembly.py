@@ -3,9 +3,12 @@
 Every nodal DOF points into one vector ``u`` of length ``n_all``: first the unknowns
 (``n_unknown``, numbered along x across all leaves so that the Jacobian is banded),
 then the known DOFs (prescribed seat motion and the supports, one slot each, so their
-reactions can be read off the assembled internal force). The clamp-edge nodes of all
-half-leaves share the seat's x and z DOFs (the U-bolt clamp is rigid and the seat does
-not rotate).
+reactions can be read off the assembled internal force). The U-bolt clamp is rigid and
+tied to the seat: the clamp nodes of all half-leaves take the seat's rotation slot, and
+their x and z are known slots of their own that ``fill_clamp`` sets from the seat's
+x, z and rotation (a rigid rotation about the seat point) before every evaluation; what
+an element puts into such a slot belongs to the seat (``DofMap.scatter_of``: the
+tangent goes straight to the seat's DOFs, ``fold_clamp`` moves the residual).
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ from numba.extending import overload
 from .beam import corotational
 from .contact import _contact_kernel
 from .jit import callee, kernel
+from .joints import shackle_pins
 from .joints import slider as joints_slider
 from .records import BeamLeaves, Evaluation, ModalLeaves
 from .solid.corotated import corotated_halves
@@ -42,6 +46,10 @@ class DofMap:
     kl: int                    # band half-widths (symmetric pattern)
     reach: np.ndarray = None   # (n_unknown,) last row (= column) column (= row) k of the LU
                                # factors without pivoting reaches, fill included
+    seat_theta: int = -1       # the seat's rotation slot (known; counter-clockwise in x–z)
+    clamp_slots: np.ndarray = None  # (n_clamp, 2) the clamp nodes' own x, z slots (known)
+    scatter_of: np.ndarray = None   # (n_all,) where a DOF's force and tangent belong: itself,
+                                    # or the seat's x / z for a clamp slot
 
     @property
     def known(self) -> slice:
@@ -49,15 +57,19 @@ class DofMap:
 
 
 def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: bool,
-                  rear_fixed_z: bool, contact_elems: np.ndarray) -> DofMap:
+                  rear_fixed_z: bool, contact_elems: np.ndarray,
+                  front_frame: int | None = None) -> DofMap:
     """Number the DOFs. ``extra_nodes_X0`` are frame nodes (fully fixed, e.g. a shackle
-    pivot); ``contact_elems`` (n_c, n_cand) lists every master element a contact may use,
-    so the band covers them."""
+    pivot or an eye bushing's frame side); ``contact_elems`` (n_c, n_cand) lists every
+    master element a contact may use, so the band covers them. ``front_frame``: the frame
+    node of a front eye on a radial bushing (the eye's x and z are then unknowns and the
+    frame loads ``front_eye`` are read at that node), None: the eye is pinned."""
     n_node = mesh.n_node + len(extra_nodes_X0)
     status = np.zeros((n_node, 3), dtype=int)          # 0 unknown, 1 known
     clamp = mesh.clamp_nodes
     status[clamp] = 1
-    status[mesh.front_eye, :2] = 1
+    if front_frame is None:
+        status[mesh.front_eye, :2] = 1
     status[mesh.n_node:] = 1
     if rear_fixed_z:
         pass    # rear z is held by a penalty spring (it stays an unknown)
@@ -67,17 +79,20 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
              if status[i, j] == 0]
     if not seat_x_prescribed:
         items.append(((0.0, -1, 0), (SEAT_X,)))
-    node_dofs, _, n_unknown, nxt, seat_x, seat_z = number_dofs(n_node, items, clamp,
-                                                               seat_x_prescribed)
+    node_dofs, _, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
+        n_node, items, clamp, seat_x_prescribed)
+    scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
     # bandwidth over elements and all candidate contact element sets
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6)]
     for c in range(len(mesh.contact_slave)):
         nodes = np.concatenate([[mesh.contact_slave[c]], mesh.conn[contact_elems[c]].ravel()])
         blocks.append(node_dofs[nodes].reshape(1, -1))
-    kl, reach = envelope(blocks, n_unknown)
+    kl, reach = envelope([scatter_of[b] for b in blocks], n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
-                  seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
-                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach)
+                  seat_z=seat_z,
+                  front_eye=tuple(node_dofs[mesh.front_eye if front_frame is None else front_frame, :2]),
+                  rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach,
+                  seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
 
 
 NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``number_dofs`` is
@@ -86,13 +101,14 @@ NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``numb
 def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     """Number the DOFs of a structure (both fidelities): the unknowns first, in the order
     of their sort keys (along x, so that the Jacobian is banded), then the seat's z (and
-    x if prescribed), then one known slot for every other nodal DOF; the clamp nodes'
-    x and z are the seat's (the U-bolt clamp is rigid and the seat does not rotate).
+    x if prescribed) and rotation, then one known slot for every other nodal DOF; the
+    clamp nodes' rotation is the seat's, their x and z known slots of their own
+    (``fill_clamp``: the U-bolt clamp is rigid and turns with the seat).
 
     unknowns: (sort key, what) with what = (NODE, node, dof) | (EXTRA, *key) for a DOF
     that is not a node's (a modal amplitude) | (SEAT_X,) (free fore-aft seat).
     Returns (node_dofs (n_node, 3), {key: index} of the EXTRA unknowns, n_unknown, n_all,
-    seat_x, seat_z)."""
+    seat_x, seat_z, seat_theta, the clamp nodes' x and z slots (n_clamp, 2))."""
     node_dofs = np.full((n_node, 3), -1, dtype=int)
     extra, seat_x = {}, -1
     ordered = sorted(unknowns, key=lambda item: item[0])
@@ -110,14 +126,32 @@ def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     if seat_x_prescribed:
         seat_x = nxt
         nxt += 1
-    node_dofs[clamp, 0] = seat_x
-    node_dofs[clamp, 1] = seat_z
+    seat_theta = nxt
+    nxt += 1
+    clamp = np.asarray(clamp, dtype=int)
+    node_dofs[clamp, 2] = seat_theta
+    is_clamp = np.zeros(n_node, dtype=bool)
+    is_clamp[clamp] = True
     for i in range(n_node):
         for j in range(3):
-            if node_dofs[i, j] < 0:
+            if node_dofs[i, j] < 0 and not (is_clamp[i] and j < 2):
                 node_dofs[i, j] = nxt
                 nxt += 1
-    return node_dofs, extra, n_unknown, nxt, seat_x, seat_z
+    # the clamp nodes' own x, z slots last: no tangent reaches them (it goes to the seat's
+    # DOFs), so the couplings to the known DOFs end before them (``BandedAssembler``)
+    slots = np.arange(nxt, nxt + 2 * len(clamp), dtype=np.int64).reshape(-1, 2)
+    node_dofs[clamp, :2] = slots
+    nxt += 2 * len(clamp)
+    return node_dofs, extra, n_unknown, nxt, seat_x, seat_z, seat_theta, slots
+
+
+def clamp_scatter(n_all: int, slots: np.ndarray, seat_x: int, seat_z: int) -> np.ndarray:
+    """``DofMap.scatter_of``: every DOF its own, but the clamp nodes' x and z slots
+    ``slots`` (n_clamp, 2), whose forces and tangents are the seat's x and z."""
+    scatter_of = np.arange(n_all)
+    scatter_of[slots[:, 0]] = seat_x
+    scatter_of[slots[:, 1]] = seat_z
+    return scatter_of
 
 
 def envelope(blocks, n_unknown: int) -> tuple:
@@ -149,16 +183,20 @@ class BandedAssembler:
         self.n = dofs.n_unknown
         self.kl = self.ku = dofs.kl
         self.ldab = self.kl + self.ku + 1
-        self.n_known = dofs.n_all - dofs.n_unknown
+        # the known DOFs a tangent couples to: all but the clamp slots, numbered last
+        # (``number_dofs``), whose entries go to the seat's DOFs (``DofMap.scatter_of``)
+        n_slots = 0 if dofs.clamp_slots is None else dofs.clamp_slots.size
+        self.n_known = dofs.n_all - dofs.n_unknown - n_slots
         self._targets = {}
 
     def targets(self, dofs: np.ndarray) -> np.ndarray:
-        """``scatter_targets`` of blocks on ``dofs`` (m, p), cached by their DOFs."""
+        """``scatter_targets`` of blocks on ``dofs`` (m, p), cached by their DOFs; a clamp
+        slot's entries go to the seat's DOF (``DofMap.scatter_of``)."""
         key = (dofs.shape, dofs.tobytes())
         found = self._targets.get(key)
         if found is None:
-            found = self._targets[key] = scatter_targets(dofs, self.n, self.kl, self.ku,
-                                                         self.n_known)
+            found = self._targets[key] = scatter_targets(self.dofs.scatter_of[dofs], self.n,
+                                                         self.kl, self.ku, self.n_known)
         return found
 
     def assemble(self, blocks):
@@ -244,6 +282,58 @@ def _leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent):
     return {BeamLeaves: _beam_leaf_forces, ModalLeaves: _modal_leaf_forces}.get(kind)
 
 
+@callee
+def fill_clamp(u, v, clamp):
+    """Set the clamp nodes' x and z slots of u and v (n_all,) in place from the seat's x,
+    z and rotation θ (counter-clockwise): the rigid clamp turned by θ about the seat point,
+    Δ = (R(θ) − I)·arm, and its rate θ̇·R'(θ)·arm."""
+    ix, iz, it = clamp.seat[0], clamp.seat[1], clamp.seat[2]
+    c, s = np.cos(u[it]), np.sin(u[it])
+    w = v[it]
+    for k in range(clamp.slots.shape[0]):
+        rx, rz = clamp.arm[k, 0], clamp.arm[k, 1]
+        sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
+        u[sx] = u[ix] + (c - 1.0) * rx - s * rz
+        u[sz] = u[iz] + s * rx + (c - 1.0) * rz
+        v[sx] = v[ix] - w * (s * rx + c * rz)
+        v[sz] = v[iz] + w * (c * rx - s * rz)
+
+
+@callee
+def fold_clamp(R, clamp):
+    """Move the forces in the clamp nodes' x and z slots of R (n_all,) to the seat's x
+    and z (in place): the clamp is rigid, its slots are the seat's."""
+    ix, iz = clamp.seat[0], clamp.seat[1]
+    for k in range(clamp.slots.shape[0]):
+        sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
+        R[ix] += R[sx]
+        R[iz] += R[sz]
+        R[sx] = 0.0
+        R[sz] = 0.0
+
+
+@callee
+def bushing_forces(bushings, u, v, c_factor):
+    """Forces (m, 6) and tangents (m, 6, 6) of the eye bushings (``records.Bushings``) at
+    u, v (n_all,): per DOF pair (frame, eye) a spring rate·(u_eye − u_frame) plus
+    damping·(v_eye − v_frame); c_factor = ∂u̇/∂u."""
+    m = bushings.dofs.shape[0]
+    f = np.zeros((m, 6))
+    K = np.zeros((m, 6, 6))
+    for e in range(m):
+        for j in range(3):
+            a, b = bushings.dofs[e, j], bushings.dofs[e, 3 + j]
+            force = bushings.rate[e, j] * (u[b] - u[a]) + bushings.damping[e, j] * (v[b] - v[a])
+            f[e, j] = -force
+            f[e, 3 + j] = force
+            k = bushings.rate[e, j] + c_factor * bushings.damping[e, j]
+            K[e, j, j] = k
+            K[e, 3 + j, 3 + j] = k
+            K[e, j, 3 + j] = -k
+            K[e, 3 + j, j] = -k
+    return f, K
+
+
 @kernel
 def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     """The whole spring at (u, v): residual and banded tangent of all DOFs in one pass.
@@ -252,8 +342,10 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     the contacts, their laws, the slider); history: ``records.History``, the committed
     friction history. c_factor = ∂u̇/∂u of the integrator (0 quasi-statically). Without
     ``with_tangent`` only the residual is assembled (band and couplings stay zero, and
-    cost nothing). Returns a ``records.Evaluation``.
+    cost nothing). The clamp slots of u and v are set from the seat first
+    (``fill_clamp``, in place). Returns a ``records.Evaluation``.
     """
+    fill_clamp(u, v, system.clamp)
     n, kl, ku, nk = system.n, system.kl, system.ku, system.n_known
     beta_d, law = system.beta_d, system.law
     n_all = u.shape[0]
@@ -269,12 +361,25 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
     f_e, K_e, local, length = leaf_forces(leaves, u, v, beta_d, c_factor, with_tangent)
     _scatter_mapped(leaves.dofs, f_e, K_e, leaves.targets, R, buf, with_tangent)
     link = system.link
+    pin_ft, pin_S, pin_stick, pin_N = np.zeros(2), np.zeros(2), np.ones(2, dtype=np.bool_), np.zeros(2)
     if link.dofs.shape[0] > 0:
         Ul = _gather(u, link.dofs)
         still = np.zeros_like(Ul)           # the link is undamped (the leaves' signature)
         f_l, K_l, _, _ = corotational(link.X0a, link.X0b, Ul[:, :3], Ul[:, 3:], link.EA, link.kb,
                                       still[:, :3], still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(link.dofs, f_l, K_l, link.targets, R, buf, with_tangent)
+        if system.pin_radius > 0.0:
+            pins = history.slider
+            f_p, K_p, pin_ft, pin_S, pin_stick, pin_N = shackle_pins(
+                Ul[0], link.X0a[0], link.X0b[0], link.EA[0], pins[3:5], pins[5:7], pins[7:9] > 0.5,
+                system.slider_mu_s, system.slider_mu_d, system.friction_code, law.stick_stiffness,
+                dt, law.stiction_velocity, law.transition_velocity, system.pin_radius)
+            _scatter_mapped(link.dofs, f_p.reshape((1, 6)), K_p.reshape((1, 6, 6)), link.targets, R,
+                            buf, with_tangent)
+    bushings = system.bushings
+    if bushings.dofs.shape[0] > 0:
+        f_b, K_b = bushing_forces(bushings, u, v, c_factor)
+        _scatter_mapped(bushings.dofs, f_b, K_b, bushings.targets, R, buf, with_tangent)
     c = system.contact
     fc, Kc, Cc, gap, Fn, S, ft, stick, xi = _contact_kernel(
         c.X0, _gather(u, c.dofs), _gather(v, c.dofs), c.offset, c.side, c.arc0, c.len0,
@@ -294,8 +399,10 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
         fs, Ks, s_ft, s_S, s_stick, s_N = joints_slider(
             u[rx], u[rz], sslider[0], sslider[1], sslider[2] > 0.5, system.slider_mu_s,
             system.slider_mu_d, system.friction_code, law.stick_stiffness, dt,
-            law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor)
+            law.stiction_velocity, law.transition_velocity, v[rz], beta_d, c_factor,
+            system.slider.penalty)
         _scatter_mapped(sdofs.reshape(1, 2), fs.reshape(1, 2), Ks.reshape(1, 2, 2),
                         system.slider.targets, R, buf, with_tangent)
+    fold_clamp(R, system.clamp)
     return Evaluation(R, band, K_uk, K_ku, K_kk, local, length, f_e, gap, Fn, S, ft, stick, xi,
-                      s_ft, s_S, s_stick, s_N)
+                      s_ft, s_S, s_stick, s_N, pin_ft, pin_S, pin_stick, pin_N)

@@ -6,13 +6,15 @@ its value and the allowed range. Everything past this module is SI (m, N, Pa, kg
 """
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Optional
 
 from .errors import DesignError
-from .limits import CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, friction_order_problems
+from .limits import (CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, WINDUP_LIMIT_DEG,
+                     friction_order_problems)
 
 DESIGNS_DIR = Path(__file__).with_name("designs")
 MM = 1e-3
@@ -85,10 +87,25 @@ class Geometry:
 
 
 @dataclass(frozen=True)
+class Bushing:
+    """A rubber bushing in an eye (SI); ``radial`` None: a rigid pin."""
+    radial: Optional[float] = None   # N/m, the same in x and z
+    torsional: float = 0.0           # N·m/rad about the pin
+    damping: float = 0.0             # N·s/m radial (and the torsional rate's β-equivalent: none)
+
+    @property
+    def rigid(self) -> bool:
+        return self.radial is None and self.torsional == 0.0
+
+
+@dataclass(frozen=True)
 class Mounting:
     front: str = "pin"
     rear: str = "slider"
     shackle_length: float = 0.12
+    front_bushing: Bushing = field(default_factory=Bushing)
+    rear_bushing: Bushing = field(default_factory=Bushing)
+    pin_radius: float = 0.0          # m, shackle link pins (friction torque μ·|F|·r)
 
 
 @dataclass(frozen=True)
@@ -139,6 +156,7 @@ class Design:
     elements_per_half_leaf: int = 12
     jounce_limit: float = 0.2        # m, largest compression the spring accepts
     rebound_limit: float = 0.1       # m, largest extension below the free shape
+    windup_limit: float = math.radians(WINDUP_LIMIT_DEG)   # rad, largest seat rotation |θ|
     gauges: tuple[Gauge, ...] = ()
     source: Optional[str] = None
 
@@ -199,6 +217,25 @@ class _Reader:
             if key not in known:
                 self.problems.append(f"{path + '.' if path else ''}{key}: unknown key "
                                      f"(allowed: {', '.join(sorted(known))})")
+
+
+BUSHING_KEYS = ("bushing_radial_N_per_mm", "bushing_torsional_N_m_per_deg", "bushing_damping_N_s_per_mm")
+
+
+def _bushing(r: "_Reader", mt: dict, side: str) -> Bushing:
+    """The eye bushing of ``side`` ("front_" or "rear_"): its own keys, else the ones of
+    both eyes (no prefix); no radial rate: a rigid pin."""
+    def value(key, lo_open):
+        name = side + key if side + key in mt else key
+        if name not in mt:
+            return None
+        return r.number(mt, "mounting", name, None, 0.0, 1e9, lo_open=lo_open)
+    radial = value("bushing_radial_N_per_mm", True)
+    torsional = value("bushing_torsional_N_m_per_deg", True)
+    damping = value("bushing_damping_N_s_per_mm", False)
+    return Bushing(radial=None if radial is None else radial * 1e3,
+                   torsional=0.0 if torsional is None else math.degrees(torsional),
+                   damping=0.0 if damping is None else damping * 1e3)
 
 
 def _table(doc: dict, key: str, problems: list[str]) -> dict:
@@ -289,11 +326,15 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
                          f"(0, {leaves[i - 1].length(side) / MM:g}] (not longer than the leaf above)")
 
     mt = _table(doc, "mounting", p)
-    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm"})
+    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm", "pin_radius_mm",
+                               *(f"{side}{key}" for side in ("", "front_", "rear_")
+                                 for key in BUSHING_KEYS)})
     mounting = Mounting(
         front=r.choice(mt, "mounting", "front", "pin", ("pin",)),
         rear=r.choice(mt, "mounting", "rear", "slider", REAR_MOUNTS),
         shackle_length=r.number(mt, "mounting", "shackle_length_mm", 120.0, 0.0, 1000.0, lo_open=True) * MM,
+        front_bushing=_bushing(r, mt, "front_"), rear_bushing=_bushing(r, mt, "rear_"),
+        pin_radius=r.number(mt, "mounting", "pin_radius_mm", 0.0, 0.0, 100.0) * MM,
     )
 
     c = _table(doc, "contact", p)
@@ -333,10 +374,12 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
     n_el = r.number(me, "mesh", "elements_per_half_leaf", 12, 2, 400, integer=True)
 
     tr = _table(doc, "travel", p)
-    r.unknown(tr, "travel", {"jounce_limit_mm", "rebound_limit_mm"})
+    r.unknown(tr, "travel", {"jounce_limit_mm", "rebound_limit_mm", "windup_limit_deg"})
     default_jounce = max(200.0, 1.6 * geometry.camber / MM) if geometry.camber == geometry.camber else 200.0
     jounce = r.number(tr, "travel", "jounce_limit_mm", default_jounce, 0.0, 2000.0, lo_open=True) * MM
     rebound = r.number(tr, "travel", "rebound_limit_mm", 100.0, 0.0, 2000.0) * MM
+    windup = math.radians(r.number(tr, "travel", "windup_limit_deg", WINDUP_LIMIT_DEG, 0.0, 45.0,
+                                   lo_open=True))
 
     gauges = []
     raw_gauges = doc.get("gauge", [])
@@ -363,7 +406,7 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
     return Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
                   material=material, geometry=geometry, mounting=mounting, contact=contact,
                   friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
-                  rebound_limit=rebound, gauges=tuple(gauges), source=source)
+                  rebound_limit=rebound, windup_limit=windup, gauges=tuple(gauges), source=source)
 
 
 def builtin_designs() -> list[str]:

@@ -80,6 +80,23 @@ class Slider(NamedTuple):
     """The rear-eye slider: its (x, z) DOFs, or none (shackle)."""
     dofs: np.ndarray          # (2,) or (0,) int
     targets: np.ndarray       # (1, 2, 2) or (0, 2, 2)
+    penalty: float = 1e11     # N/m: the vertical spring (``joints.SLIDER_PENALTY``, or a bushing)
+
+
+class Bushings(NamedTuple):
+    """Eye bushings: linear springs and dampers from a frame node to an eye node
+    (``assembly.bushing_forces``); none: rigid pins."""
+    dofs: np.ndarray          # (m, 6) int: the frame node's x, z, θ, then the eye node's
+    rate: np.ndarray          # (m, 3) N/m, N/m, N·m/rad
+    damping: np.ndarray       # (m, 3) N·s/m, N·s/m, N·m·s/rad
+    targets: np.ndarray       # (m, 6, 6)
+
+
+class Clamp(NamedTuple):
+    """The rigid U-bolt clamp turning with the seat (``assembly.fill_clamp``)."""
+    slots: np.ndarray         # (n_clamp, 2) int: the clamp nodes' own x, z slots (known)
+    arm: np.ndarray           # (n_clamp, 2) their free positions relative to the seat point (m)
+    seat: np.ndarray          # (3,) int: the seat's x, z and rotation DOFs
 
 
 class System(NamedTuple):
@@ -102,6 +119,9 @@ class System(NamedTuple):
     cand_lo: np.ndarray       # (n_c,) master elements a contact may move within
     cand_hi: np.ndarray
     reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
+    clamp: Clamp              # the clamp nodes and the seat they follow
+    bushings: Bushings        # the eye bushings (no elements: rigid pins)
+    pin_radius: float         # m: the shackle link's pins (0: frictionless)
 
 
 class History(NamedTuple):
@@ -110,7 +130,8 @@ class History(NamedTuple):
     S: np.ndarray             # (n_c,) slip coordinate
     stick: np.ndarray         # (n_c,) bool
     elem: np.ndarray          # (n_c,) int master element
-    slider: np.ndarray        # (3,) the slider's [f, S, stick]
+    slider: np.ndarray        # (9,) the slider's [f, S, stick], then the shackle pins'
+                              # (eye, frame) [f_e, f_f, S_e, S_f, stick_e, stick_f]
 
 
 class Evaluation(NamedTuple):
@@ -133,6 +154,10 @@ class Evaluation(NamedTuple):
     slider_S: float
     slider_stick: bool
     slider_N: float
+    pin_f_t: np.ndarray       # (2,) the shackle pins' friction force (eye, frame)
+    pin_S: np.ndarray         # (2,) their slip coordinate (m on the pin)
+    pin_stick: np.ndarray     # (2,) bool
+    pin_N: np.ndarray         # (2,) their normal force: the link's axial force
 
 
 class Motion(NamedTuple):
@@ -188,3 +213,4 @@ class ModalOutputs(NamedTuple):
     half_leaf: np.ndarray     # (n_h,) int the leaf of each half-body
     gauge_half: np.ndarray    # (n_g,) int the half-body of each gauge
     gauge_vectors: np.ndarray  # (n_g, p) gauge stress per unit local coordinate
+    clamp_dofs: np.ndarray    # (n_h, 2) int: the x, z slots of each half-body's clamp node

@@ -30,7 +30,6 @@ from .friction import commit as friction_commit
 from .jit import callee, inlined, kernel
 from .outputs import (B_DAMPING, B_INPUT, B_KINETIC, B_NUMERICAL, B_STRAIN, B_SUBSTEPS, ENERGY,
                       FRONT_FX, FRONT_FZ, FX, FZ, MY, REAR_FX, REAR_FZ, STRESS, TRAVEL)
-from .joints import SLIDER_PENALTY
 from .records import BeamOutputs, History, Jacobian, ModalOutputs, Motion, StepResult
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
@@ -135,7 +134,7 @@ def support_outputs(R, u, idx, slider_ft, slider_N, energy, out):
         out[REAR_FZ] = -R[idx[PIVOT_Z]]
     else:
         out[REAR_FX] = slider_ft if slider_N > 0.0 else 0.0
-        out[REAR_FZ] = SLIDER_PENALTY * u[idx[REAR_Z]]
+        out[REAR_FZ] = np.copysign(slider_N, u[idx[REAR_Z]])   # the vertical spring: k·u_z
     out[TRAVEL] = u[idx[REAR_X]]
     out[ENERGY] = energy
 
@@ -188,9 +187,10 @@ def _modal_outputs(spec, ev, u, out):
     S = spec.stress_shapes                               # (n_h, p, n_max, 6)
     n_h, p, n_max, _ = S.shape
     My = 0.0
-    for h in range(n_h):
-        rx = spec.clamp_X0[h, 0] - spec.seat_point0[0]
-        rz = spec.clamp_X0[h, 1] - spec.seat_point0[1]
+    sx, sz = u[spec.support[SEAT_X]], u[spec.support[SEAT_Z]]
+    for h in range(n_h):                                 # the clamp nodes turn with the seat
+        rx = spec.clamp_X0[h, 0] + u[spec.clamp_dofs[h, 0]] - sx - spec.seat_point0[0]
+        rz = spec.clamp_X0[h, 1] + u[spec.clamp_dofs[h, 1]] - sz - spec.seat_point0[1]
         My += f[h, 2] + rx * f[h, 1] - rz * f[h, 0]
     out[MY] = My
     n_leaf = 0
@@ -278,16 +278,20 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
     sf, sstick, sS, sw = friction_commit(
         law, k_t, slider_old[0:1], slider_old[1:2], np.array([ev.slider_N]),
         np.array([ev.slider_f_t]), np.array([ev.slider_stick]), np.array([ev.slider_S]))
-    slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0])
-    return History(f, S_new, stick_new, elem, slider), work + sw
+    pf, pstick, pS, pw = friction_commit(law, k_t, slider_old[3:5], slider_old[5:7], ev.pin_N,
+                                         ev.pin_f_t, ev.pin_stick, ev.pin_S)   # shackle pins
+    slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0, pf[0], pf[1], pS[0], pS[1],
+                       1.0 if pstick[0] else 0.0, 1.0 if pstick[1] else 0.0])
+    return History(f, S_new, stick_new, elem, slider), work + sw + pw
 
 
 @kernel
-def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, piv, have_lu,
-            constants, f, S, stick, elem, slider, layout, with_stiffness, local0, work0, gap0,
-            damping_f0, rates0):
+def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, lu, piv,
+            have_lu, constants, f, S, stick, elem, slider, layout, with_stiffness, local0, work0,
+            gap0, damping_f0, rates0):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
-    seat ramps to z_end (and x_end if prescribed): predictor, modified Newton
+    seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
+    counter-clockwise in x–z: the model's sign, = −pitch): predictor, modified Newton
     (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
     commit, outputs.
 
@@ -320,6 +324,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, h, quasi_static, lu, p
     u[iz] = z_end
     if idx[X_PRESCRIBED]:
         u[ix] = x_end
+    u[system.clamp.seat[2]] = rot_end
     dz = z_end - u0[iz]
     if quasi_static:
         for i in range(n):
@@ -406,10 +411,10 @@ def static_stiffness(u, h, system, history, seat_z):
 
 
 @kernel
-def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record):
+def run(k0, h, z, x, rot, quasi_static, carried, jacobian, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
-    sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) (arrays (n,)),
-    and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
+    sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) and its rotation
+    to rot[k] (``advance``'s rot_end) (arrays (n,)), and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
     z, x (n,), slip, stick, friction force (n, n_c)).
 
     carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
@@ -429,7 +434,7 @@ def run(k0, h, z, x, quasi_static, carried, jacobian, constants, layout, record)
         r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
                     carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
                     carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
-                    z[k], x[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
+                    z[k], x[k], rot[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
                     history.f, history.S, history.stick, history.elem, history.slider, layout,
                     WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
                     carried_part(flat, layout, C_WORK), carried_part(flat, layout, C_GAP),

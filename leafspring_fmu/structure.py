@@ -15,9 +15,10 @@ results. The interface a back end supplies (docs/architecture.md has the whole p
 ``set_laws(design)``                           friction or contact parameters changed
 ``evaluate(u, v, state, dt, damping)``         forces and tangents (a dict, see below)
 ``outputs(state, ev)``                         the outputs vector of an evaluation
-``step(state, h, z, x, quasi_static, k)``      one trial step: the new State, or raises
-                                               ``NotConverged`` (``state`` untouched)
-``run(state, k, h, z, x, quasi_static, rec)``  steps k… of a path (as many as it does in
+``step(state, h, z, x, quasi_static, k, rot)`` one trial step: the new State, or raises
+                                               ``NotConverged`` (``state`` untouched); rot:
+                                               the seat rotation (counter-clockwise)
+``run(state, k, h, z, x, qs, rec, rot)``       steps k… of a path (as many as it does in
                                                one call), recorded into ``rec``
 ``static_stiffness(u, before, h)``             dFz/dz at u from the history ``before``
 ``stress_field(state)``, ``mass``,             results that depend on the structure
@@ -42,7 +43,7 @@ import numpy as np
 from . import step_kernel
 from .assembly import assemble_system
 from .contact import ContactResult
-from .records import BeamLeaves, ContactLaw, Control, History, Jacobian, System
+from .records import BeamLeaves, Bushings, Clamp, ContactLaw, Control, History, Jacobian, System
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
 from .step_kernel import (balance_outputs, commit_history, run, state_energies, static_stiffness,
                           write_outputs)
@@ -76,9 +77,16 @@ def controls(mass_rows: np.ndarray, integrator) -> dict:
             for qs in (False, True)}
 
 
-def make_system(structure, leaves, link, contacts, slider) -> System:
+NO_BUSHINGS = Bushings(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)),
+                       np.zeros((0, 6, 6), dtype=np.int64))
+
+
+def make_system(structure, leaves, link, contacts, slider, clamp_arm,
+                bushings=NO_BUSHINGS) -> System:
     """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
-    these leaves, shackle link, contacts and slider."""
+    these leaves, shackle link, contacts and slider; clamp_arm (n_clamp, 2): the clamp
+    nodes' free positions relative to the seat point (m), in the order of
+    ``DofMap.clamp_slots``."""
     d = structure.design
     c, fr = d.contact, d.friction
     law = ContactLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp,
@@ -89,7 +97,11 @@ def make_system(structure, leaves, link, contacts, slider) -> System:
                   np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
                   structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
                   structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.cand_lo,
-                  structure.cand_hi, structure.dofs.reach)
+                  structure.cand_hi, structure.dofs.reach,
+                  Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
+                        np.array([structure.dofs.seat_x, structure.dofs.seat_z,
+                                  structure.dofs.seat_theta], dtype=np.int64)), bushings,
+                  d.mounting.pin_radius if link.dofs.shape[0] else 0.0)
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:
@@ -121,6 +133,7 @@ class State:
     slider_S: float
     slider_stick: bool
     energy: float
+    pins: np.ndarray         # (6,) the shackle pins' [f_e, f_f, S_e, S_f, stick_e, stick_f]
     dudz: np.ndarray         # (n_unknown,) secant du/dz of the last quasi-static step (predictor)
     stiffness: Optional[float] = None   # static dFz/dz, computed on request from ``tangent``
     tangent: tuple = ()      # (FrictionHistory the step started from, step size): what the
@@ -147,18 +160,20 @@ class FrictionHistory:
     slider_f: float
     slider_S: float
     slider_stick: bool
+    pins: np.ndarray         # (6,) as State.pins
 
     @classmethod
     def of(cls, state) -> "FrictionHistory":
         return cls(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
-                   state.slider_f, state.slider_S, state.slider_stick)
+                   state.slider_f, state.slider_S, state.slider_stick, state.pins)
 
 
 def history_arrays(state) -> History:
     """The friction history of ``state`` (a State or FrictionHistory) as the compiled
     kernels take it (``records.History``)."""
     return History(state.contact_f, state.contact_S, state.contact_stick, state.contact_elem,
-                   np.array([state.slider_f, state.slider_S, float(state.slider_stick)]))
+                   np.concatenate(([state.slider_f, state.slider_S, float(state.slider_stick)],
+                                   state.pins)))
 
 
 def commit(structure, state, ev) -> None:
@@ -171,6 +186,7 @@ def commit(structure, state, ev) -> None:
         new.f, new.S, new.stick, new.elem)
     state.slider_f, state.slider_S, state.slider_stick = (float(new.slider[0]), float(new.slider[1]),
                                                           bool(new.slider[2] > 0.5))
+    state.pins = new.slider[3:].copy()
     state.energy += work
 
 
@@ -230,16 +246,18 @@ class CompiledStructure:
                                       self.dofs.seat_z))
 
     # ------------------------------------------------------------------ stepping
-    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False) -> tuple:
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False,
+             rot_end=0.0) -> tuple:
         """One step in the compiled kernel (with the static stiffness in the same call if
-        ``with_stiffness``): (the new State, the sub-steps it wants,
-        ``substeps.substeps_wanted``). Raises NotConverged."""
+        ``with_stiffness``) with the seat rotation ramping to rot_end (rad, counter-clockwise
+        in x–z): (the new State, the sub-steps it wants, ``substeps.substeps_wanted``).
+        Raises NotConverged."""
         key = (True, 0.0) if quasi_static else (False, h)
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
         before = history_arrays(state)                               # allocates new factors
         r = step_kernel.advance(
-            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, h,
+            state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, rot_end, h,
             quasi_static, lu, piv, have_lu, self._constants(state), *before,
             self._layout.offsets, with_stiffness, state.field_forces[0].ravel(), state.work,
             state.contact_gap, state.contact_damping_f, state.strain_rates.ravel())
@@ -251,14 +269,16 @@ class CompiledStructure:
                              h, quasi_static, r.stiffness if with_stiffness else None)
         return new, int(r.substeps)
 
-    def run(self, state, k, h, z, x, quasi_static, record) -> tuple:
+    def run(self, state, k, h, z, x, quasi_static, record, rot=None) -> tuple:
         """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
-        recorder's arrays; returns (next k, whether step ``next k`` failed, the State)."""
+        recorder's arrays, the seat rotation (counter-clockwise) along ``rot`` (None: 0);
+        returns (next k, whether step ``next k`` failed, the State)."""
+        rot = np.zeros(len(h)) if rot is None else rot
         key = (True, 0.0) if quasi_static else (False, float(h[k]))
         have_lu = state.jacobian is not None and state.jacobian_key == key
         lu, piv = state.jacobian if have_lu else self._no_factors
         k_next, failed, (carried, t, history), (jacobian, _), before, h_last = run(
-            k, h, z, x, quasi_static, (self._carried(state), state.t, history_arrays(state)),
+            k, h, z, x, rot, quasi_static, (self._carried(state), state.t, history_arrays(state)),
             (Jacobian(lu, piv, have_lu), key[1]), self._constants(state), self._layout.offsets,
             record.arrays)
         if k_next > k:
@@ -285,14 +305,14 @@ class CompiledStructure:
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
-        slider_f, slider_S, slider_stick = slider.tolist()
-        slider_f_b, slider_S_b, slider_stick_b = slider_b.tolist()
+        slider_f, slider_S, slider_stick = slider[:3].tolist()
+        slider_f_b, slider_S_b, slider_stick_b = slider_b[:3].tolist()
         return State(u=u, v=v, a=a, f0=f0, t=t, contact_f=f, contact_S=S, contact_stick=stick,
                      contact_elem=elem, slider_f=slider_f, slider_S=slider_S,
-                     slider_stick=slider_stick > 0.5, energy=energy, dudz=dudz,
+                     slider_stick=slider_stick > 0.5, energy=energy, pins=slider[3:], dudz=dudz,
                      stiffness=None if stiffness is None else float(stiffness),
                      tangent=(FrictionHistory(f_b, S_b, stick_b, elem_b, slider_f_b, slider_S_b,
-                                              slider_stick_b > 0.5), h),
+                                              slider_stick_b > 0.5, slider_b[3:]), h),
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length), work=work, contact_gap=gap,

@@ -141,10 +141,41 @@ def test_default_truck_loads_the_front_spring_at_the_paper_point():
     assert truck.static_tyre_loads().sum() == pytest.approx((14000 + 90 + 800 + 1300) * g)
 
 
+def test_spring_mass_is_counted_once_total_mass_and_static_loads_are_the_data():
+    """The FMU moves the leaves outside the clamp: the rigid axle lacks them, the body's
+    inertia carries their motion with the frame, and the total mass and the static axle
+    (tyre) loads are the vehicle's data: 14 t sprung, 90 kg seat, axles 0.8 t and 1.3 t
+    (each with half its springs)."""
+    from leafspring_fmu import LeafSpring
+    truck = vehicles.half_truck()
+    g = vehicles.GRAVITY
+    for axle, design in zip(truck.axles, ("taper-4leaf", "taper-rear")):
+        assert axle.leaf_mass == pytest.approx(LeafSpring(design).mass, rel=1e-12)
+        assert 50.0 < axle.leaf_mass < axle.mass / 4
+    m = truck.mass_vector()
+    assert m[2:4].tolist() == pytest.approx([800.0 - 2 * truck.axles[0].leaf_mass,
+                                             1300.0 - 2 * truck.axles[1].leaf_mass], rel=1e-12)
+    assert truck.total_mass() == pytest.approx(14000.0 + 90.0 + 800.0 + 1300.0, rel=1e-12)
+    assert m[1] == pytest.approx(60000.0 + sum(2 * a.leaf_mass * a.x ** 2 for a in truck.axles))
+    tyre = truck.static_tyre_loads()
+    assert tyre.sum() == pytest.approx((14000 + 90 + 800 + 1300) * g, rel=1e-12)
+    # the model in static equilibrium gives those loads: no acceleration at q = v = 0
+    acc, tyre_model, _ = truck.accelerations(np.zeros(truck.n_dof), np.zeros(truck.n_dof),
+                                             truck.static_loads(), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(acc, 0.0, atol=1e-9)
+    np.testing.assert_allclose(tyre_model, tyre, rtol=1e-12)
+    # the data's axle loads: body weight at the CG (x = 0) and the seat at seat.x, moments
+    # about each axle
+    x1, x2, xs = truck.axles[0].x, truck.axles[1].x, truck.seat.x
+    front = (14000 * g * (0.0 - x2) + 90 * g * (xs - x2)) / (x1 - x2)
+    rear = (14000 * g * (x1 - 0.0) + 90 * g * (x1 - xs)) / (x1 - x2)
+    np.testing.assert_allclose(tyre, [front + 800 * g, rear + 1300 * g], rtol=1e-12)
+
+
 def test_linearised_quarter_truck_matches_two_mass_closed_form():
     q = vehicles.quarter_truck(seat=vehicles.Seat(mass=1e-6, stiffness=1e-6, damping=0.0))
     k_s, k_t = 1.2e6, q.axles[0].tyre.stiffness
-    m_b, m_a = q.body_mass, q.axles[0].mass
+    m_b, m_a = q.mass_vector()[0], q.mass_vector()[1]    # rigid body (with the FMU leaves), rigid axle
     undamped = replace(q, axles=(replace(q.axles[0], damper=vehicles.Damper(0.0, 0.0),
                                          tyre=vehicles.Tyre(k_t, 0.0)),))
     f = sorted(m["f_Hz"] for m in undamped.modes([k_s], damped=False))[-2:]
@@ -303,3 +334,66 @@ def test_compare_command_shows_what_friction_does_in_the_vehicle(fmus, tmp_path,
     for r in rows:
         assert float(r["k_diagonal_front_N_per_mm"]) > 0.0
     assert (out / "compare.png").stat().st_size > 10_000
+
+
+# ------------------------------------------------------------------ braking and traction
+
+@pytest.fixture(scope="module", params=[("brake", 5.0), ("drive", 2.0)], ids=["brake", "drive"])
+def longitudinal(request, fmus):
+    from vehicle_demo import braking
+    mode, rate = request.param
+    paths = {"front": fmus["taper-4leaf"], "rear": fmus["taper-rear"]}
+    return braking.simulate_longitudinal(paths, rate, mode, duration_s=1.8, dt=2.5e-4)
+
+
+def test_axle_moment_and_force_balance_close_at_steady_deceleration(longitudinal):
+    """Braking at 5 m/s² (drive: 2 m/s² on the rear axle): held for 1.1 s, over the last
+    0.8 s every axle's ground moment R·F (F = share·M·a, M the vehicle's total mass) is
+    balanced within 2 % by what its springs put on it — the FMUs' wind-up moments My and
+    the seat forces' moments about the axle centre — and its fore-aft ground force and
+    inertia by the springs' seat forces Fx."""
+    from vehicle_demo import braking
+    r = longitudinal
+    window = r.vehicle["time_s"] >= r.vehicle["time_s"][-1] - 0.8
+    total = r.model.vehicle.total_mass()
+    assert total == pytest.approx(16190.0)
+    sign = 1.0 if r.mode == "brake" else -1.0
+    balance = braking.axle_balance(r, window_s=0.8)
+    for j, axle in enumerate(r.model.vehicle.axles):
+        share = r.shares[axle.name]
+        ground = -sign * share * total * r.a_target
+        b = balance[axle.name]
+        assert b["brake_moment_Nm"] == pytest.approx(braking.WHEEL_RADIUS * ground, rel=1e-9, abs=1e-9)
+        s = r.springs[axle.name]
+        if share == 0.0:                            # the front axle does not drive
+            assert abs(b["spring_moment_Nm"]) < 0.02 * abs(balance["rear"]["brake_moment_Nm"])
+            continue
+        assert abs(b["closure"]) < 0.02, b
+        # fore-aft: n·ΔFx = F + m_a·a (the axle decelerates with the vehicle)
+        m_a = r.model.mass_vector()[2 + j]
+        fx = axle.springs * (s["Fx"][window].mean() - s["Fx"][0])
+        assert fx == pytest.approx(ground + sign * m_a * r.a_target, rel=0.02)
+        # braking winds the seat front-down (θ > 0), traction the other way; My is the
+        # moment the seat applies (counter-clockwise), so it has the opposite sign
+        theta = r.vehicle[f"windup_{axle.name}_deg"][window].mean()
+        assert np.sign(theta) == sign and np.sign(s["My"][window].mean()) == -sign
+        assert 0.2 < abs(theta) < 6.0
+
+
+def test_brake_command_writes_windup_histories(fmus, tmp_path, capsys):
+    out = tmp_path / "brake"
+    assert main(["brake", "--speed-kmh", "60", "--decel-ms2", "5", "--duration-s", "1.8",
+                 "--out", str(out), "--no-progress",
+                 "--fmu-dir", str(fmus["taper-4leaf"].parent)]) == 0
+    text = capsys.readouterr().out
+    assert "wind-up deg" in text and "tramp Hz" in text
+    summary = json.loads((out / "brake_summary.json").read_text())
+    assert set(summary["axles"]) == {"front", "rear"}
+    header = (out / "brake_vehicle.csv").read_text().splitlines()[0].split(",")
+    assert {"time_s", "windup_front_deg", "windup_rear_deg", "balance_front_Nm"} <= set(header)
+    header = (out / "brake_spring_front.csv").read_text().splitlines()[0].split(",")
+    assert {"theta_rad", "x_m", "My_Nm", "Fx_N", "stress.max_Pa"} <= set(header)
+    assert (out / "brake_windup.png").stat().st_size > 10_000
+    assert main(["brake", "--decel-ms2", "12", "--dt-ms", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--decel-ms2 12: allowed (0, 10]" in err and "--dt-ms 1: allowed [0.05, 0.25]" in err

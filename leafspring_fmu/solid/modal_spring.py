@@ -49,13 +49,16 @@ from typing import Optional
 
 import numpy as np
 
-from ..assembly import EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, envelope, number_dofs
+from ..assembly import (EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, clamp_scatter, envelope,
+                        number_dofs)
 from ..errors import DesignError
 from ..friction import MODEL_CODES
 from ..outputs import OutputLayout
 from ..records import Contacts, ModalLeaves, ModalOutputs, Slider
 from ..step_kernel import CarriedLayout, step_constants
 from ..stress import StressField
+from .. import joints
+from ..records import BeamLeaves
 from ..structure import NO_LINK, CompiledStructure, controls, make_system
 from .assembly import von_mises
 from .corotated import corotated_halves  # noqa: F401  (the kernel, also imported from here)
@@ -246,6 +249,20 @@ def half_bodies(spring: ReducedSpring) -> HalfBodies:
                       tuple(out["stress"]), tuple(out["displacement"]), leak, H, off)
 
 
+def shackle_link(structure, pivot_X0, eye_X0, pivot_dofs, eye_dofs) -> tuple:
+    """(the shackle link, the slider's DOFs) of a structure: with a shackle (pivot_dofs
+    given) a pinned axial link from the frame pin to the eye (``records.BeamLeaves``, no
+    bending) and no slider; else no link and the slider on the eye's x and z."""
+    if pivot_dofs is None:
+        return NO_LINK, np.array(eye_dofs[:2], dtype=np.int64)
+    dofs = np.concatenate([pivot_dofs, eye_dofs])[None, :].astype(np.int64)
+    link = BeamLeaves(dofs, np.asarray(pivot_X0, float).reshape(1, 2),
+                      np.asarray(eye_X0, float).reshape(1, 2),
+                      np.array([joints.shackle_axial_stiffness(structure.design.mounting)]),
+                      np.zeros((1, 2, 2)), structure.asm.targets(dofs))
+    return link, np.zeros(0, dtype=np.int64)
+
+
 # --------------------------------------------------------------------------- stress field
 @dataclass(frozen=True)
 class ModalStressField(StressField):
@@ -269,11 +286,11 @@ class ModalStructure(CompiledStructure):
     """The Craig–Bampton leaves of ``design`` as a structure back end of ``model.LeafSpring``
     (``LeafSpring(design, fidelity="modal", ...)``; the interface of ``structure.py``).
 
-    Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
+    Rear mounting: the slider, or the shackle link (``shackle_link``) with its pins'
+    friction. Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
     ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g. one shipped
     in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
-    path terms (the plain linear body in each chord frame, for the error study). Rear
-    mounting: slider only."""
+    path terms (the plain linear body in each chord frame, for the error study)."""
 
     fidelity = "modal"
 
@@ -284,11 +301,12 @@ class ModalStructure(CompiledStructure):
         self.design = d = design
         self.second_order = bool(second_order)
         problems = []
-        if d.mounting.rear != "slider":
-            problems.append(f"mounting.rear = {d.mounting.rear!r}: the modal fidelity has the "
-                            "rear slider only")
         if not d.leaves[0].eyes:
             problems.append("leaf[1].eyes = false: the modal fidelity needs the main leaf's eyes")
+        for side in ("front", "rear"):
+            if not getattr(d.mounting, f"{side}_bushing").rigid:
+                problems.append(f"mounting.{side}_bushing: the modal fidelity has rigid eye pins "
+                                "only (the beam fidelity has the bushings)")
         if problems:
             raise DesignError(problems)
         self.seat_x_prescribed = bool(seat_x_prescribed)
@@ -320,22 +338,25 @@ class ModalStructure(CompiledStructure):
         self.n_contacts = len(self._c_X0)
         self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
         self.cand_lo = self.cand_hi = self.contact_elem0
-        self.has_slider = True
         d_ = self.dofs
+        pivot = d_.node_dofs[self._pivot][:2] if self.shackle else (-1, -1)
         support = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,
-                            *d_.rear_eye, -1, -1], dtype=np.int64)
+                            *d_.rear_eye, *pivot], dtype=np.int64)
         hb = self.halves
         self._leaves = ModalLeaves(self._body_dofs, hb.X0, hb.n_node, hb.n_q, hb.K, hb.H,
                                    hb.offset, self.second_order, self.asm.targets(self._body_dofs))
         self._contacts = Contacts(self._c_X0, self._c_off, self._contact_dofs, self._c_arc0,
                                   self._c_len0, self._contact_side,
                                   self.asm.targets(self._contact_dofs))
-        slider = np.array(self.dofs.rear_eye, dtype=np.int64)
-        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)))
+        self._link, slider = shackle_link(self, self._pivot_X0, self._node_X0[self._rear_id],
+                                          self.dofs.node_dofs[self._pivot] if self.shackle else None,
+                                          self.dofs.node_dofs[self._rear_id])
+        self._slider = Slider(slider, self.asm.targets(slider.reshape(-1, 2)),
+                              joints.slider_penalty(d.mounting))
         self._output_spec = ModalOutputs(support, self._seat_point0, hb.X0[:, 0, :].copy(),
                                          self._S, self._node_valid, self._node_x0,
                                          hb.leaf.astype(np.int64), self._g_half.astype(np.int64),
-                                         self._g_vec)
+                                         self._g_vec, self._body_dofs[:, :2].copy())
         n_u = self.dofs.n_unknown
         self._control = controls(self._mass_rows, integrator)
         self._no_factors = (np.zeros((n_u, self.asm.ldab)), np.zeros(n_u, dtype=np.int32))
@@ -347,7 +368,8 @@ class ModalStructure(CompiledStructure):
         """The contact and friction laws of ``design`` (its other fields as built)."""
         self.design = design
         self.friction_code = MODEL_CODES[design.friction.model]
-        self._system_ = make_system(self, self._leaves, NO_LINK, self._contacts, self._slider)
+        self._system_ = make_system(self, self._leaves, self._link, self._contacts, self._slider,
+                                    self._node_X0[self._clamp_ids] - self._seat_point0)
         self._constants_ = step_constants(self._system_, self._output_spec, self._control)
 
     def _system(self, state):
@@ -360,7 +382,8 @@ class ModalStructure(CompiledStructure):
     # ------------------------------------------------------------------ DOFs
     def _number_dofs(self):
         """Unknowns sorted along x (interface nodes at their x, a half's modes at its chord
-        middle, seat x at 0); clamp nodes take the seat's x, z and a zero rotation slot."""
+        middle, seat x at 0); clamp nodes take the seat's rotation and x, z slots of their own
+        that follow the seat (``assembly.fill_clamp``)."""
         hb = self.halves
         key = {}                  # (leaf, name) -> node id
         X = []
@@ -374,9 +397,18 @@ class ModalStructure(CompiledStructure):
         n_node = len(X)
         clamp = np.array([key[(k, "clamp")] for k in range(self.n_leaves)])
         fe, re = key[(0, "eye_front")], key[(0, "eye_rear")]
+        self._rear_id = re
+        # a tension shackle: its frame pin, a frame node hanging the link below the eye
+        self.shackle = self.design.mounting.rear == "shackle"
+        self.has_slider = not self.shackle
+        self._pivot_X0 = X[re] - np.array([0.0, self.design.mounting.shackle_length])
+        self._pivot = n_node
+        if self.shackle:
+            X = np.vstack([X, self._pivot_X0])
+            n_node += 1
         items = []
         for i in range(n_node):
-            if i in clamp:
+            if i in clamp or (self.shackle and i == self._pivot):      # the frame pin: known
                 continue
             for j in range(3):
                 if i == fe and j < 2:
@@ -388,8 +420,9 @@ class ModalStructure(CompiledStructure):
             items += [((xm, 1, h, m), (EXTRA, h, m)) for m in range(n_modes[h])]
         if not self.seat_x_prescribed:
             items.append(((0.0, 2, -1, 0), (SEAT_X,)))
-        node_dofs, modes, n_unknown, nxt, seat_x, seat_z = number_dofs(
+        node_dofs, modes, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
             n_node, items, clamp, self.seat_x_prescribed)
+        scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
         mode_dofs = [np.array([modes[(h, m)] for m in range(n_modes[h])], dtype=int)
                      for h in range(len(hb.leaf))]
         p = hb.K.shape[1]
@@ -409,10 +442,11 @@ class ModalStructure(CompiledStructure):
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
             cont.append(np.concatenate([s, m, m]))
         self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 9)
-        kl, reach = envelope([body_dofs, self._contact_dofs], n_unknown)
+        kl, reach = envelope([scatter_of[body_dofs], scatter_of[self._contact_dofs]], n_unknown)
         self.dofs = DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                            seat_z=seat_z, front_eye=tuple(node_dofs[fe, :2]),
-                           rear_eye=tuple(node_dofs[re, :2]), kl=kl, reach=reach)
+                           rear_eye=tuple(node_dofs[re, :2]), kl=kl, reach=reach,
+                           seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
 
     def _build_contacts(self):
         """Pad node (slave) against the rigid flat patch of the contact dummy part above."""
@@ -437,7 +471,7 @@ class ModalStructure(CompiledStructure):
         Mfull = np.zeros((self.dofs.n_all, self.dofs.n_all))
         for h in range(len(self.halves.leaf)):
             q = self.halves.n_q[h]
-            idx = self._body_dofs[h, :q]
+            idx = self.dofs.scatter_of[self._body_dofs[h, :q]]
             Mfull[np.ix_(idx, idx)] += self.halves.M[h, :q, :q]
         self._M = M = Mfull[:n, :n].copy()
         kl = self.asm.kl

@@ -49,10 +49,10 @@ class DofMap:
 
 
 def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: bool,
-                  rear_fixed_z: bool, contact_elems: np.ndarray) -> DofMap:
+                  rear_fixed_z: bool, contact_nodes: np.ndarray) -> DofMap:
     """Number the DOFs. ``extra_nodes_X0`` are frame nodes (fully fixed, e.g. a shackle
-    pivot); ``contact_elems`` (n_c, n_cand) lists every master element a contact may use,
-    so the band covers them."""
+    pivot); ``contact_nodes`` (n_c, 4) are the slave and master nodes of every contact,
+    so that the band covers them."""
     n_node = mesh.n_node + len(extra_nodes_X0)
     status = np.zeros((n_node, 3), dtype=int)          # 0 unknown, 1 known
     clamp = mesh.clamp_nodes
@@ -69,11 +69,9 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
         items.append(((0.0, -1, 0), (SEAT_X,)))
     node_dofs, _, n_unknown, nxt, seat_x, seat_z = number_dofs(n_node, items, clamp,
                                                                seat_x_prescribed)
-    # bandwidth over elements and all candidate contact element sets
-    blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6)]
-    for c in range(len(mesh.contact_slave)):
-        nodes = np.concatenate([[mesh.contact_slave[c]], mesh.conn[contact_elems[c]].ravel()])
-        blocks.append(node_dofs[nodes].reshape(1, -1))
+    # bandwidth over elements and contacts
+    blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6),
+              node_dofs[contact_nodes].reshape(len(contact_nodes), -1)]
     kl, reach = envelope(blocks, n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),
@@ -205,6 +203,21 @@ def _scatter_mapped(dofs, f, K, targets, R, buf, with_tangent):
 
 
 @callee
+def _scatter_active(dofs, f, K, active, targets, R, buf):
+    """Add the forces f (m, p) of all contacts into R and the tangents K (n_a, p, p) of
+    the closed ones (``active`` (n_a,), none without a tangent) into the matrix buffer."""
+    m, p = dofs.shape
+    for e in range(m):
+        for a in range(p):
+            R[dofs[e, a]] += f[e, a]
+    for k in range(K.shape[0]):
+        e = active[k]
+        for a in range(p):
+            for b in range(p):
+                buf[uint64(targets[e, a, b])] += K[k, a, b]
+
+
+@callee
 def _gather(u, dofs):
     """u[dofs] for a (m, p) index array."""
     m, p = dofs.shape
@@ -276,17 +289,13 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
                                       still[:, :3], still[:, 3:], 0.0, 0.0, with_tangent)
         _scatter_mapped(link.dofs, f_l, K_l, link.targets, R, buf, with_tangent)
     c = system.contact
-    fc, Kc, Cc, gap, Fn, S, ft, stick, xi = _contact_kernel(
+    fc, Kc, _, active, gap, Fn, S, ft, stick, xi = _contact_kernel(
         c.X0, _gather(u, c.dofs), _gather(v, c.dofs), c.offset, c.side, c.arc0, c.len0,
         law.stiffness, law.exponent, law.linear_stiffness, law.damping, law.damping_ramp,
         history.f, history.S, history.stick, system.mu_s, system.mu_d, system.friction_code,
-        law.stick_stiffness, law.stiction_velocity, law.transition_velocity, dt, with_tangent)
-    if c_factor != 0.0 and with_tangent:
-        for k in range(Kc.shape[0]):            # Kc += c_factor·Cc as a loop (an array
-            for i in range(9):                  # expression compiles broadcasting code)
-                for j in range(9):
-                    Kc[k, i, j] += c_factor * Cc[k, i, j]
-    _scatter_mapped(c.dofs, fc, Kc, c.targets, R, buf, with_tangent)
+        law.stick_stiffness, law.stiction_velocity, law.transition_velocity, dt, c_factor,
+        with_tangent)
+    _scatter_active(c.dofs, fc, Kc, active, c.targets, R, buf)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
     sdofs, sslider = system.slider.dofs, history.slider
     if sdofs.shape[0] > 0:

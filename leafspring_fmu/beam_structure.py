@@ -17,14 +17,11 @@ from .assembly import BandedAssembler, build_dof_map
 from .friction import MODEL_CODES
 from .geometry import build_mesh
 from .outputs import OutputLayout
-from .records import BeamLeaves, BeamOutputs, Contacts, Slider
+from .records import LEAF_GAP_DTYPE, BeamLeaves, BeamOutputs, Contacts, Slider
 from .step_kernel import CarriedLayout, step_constants
 from .stress import StressRecovery
 from .structure import NO_LINK, CompiledStructure, controls, make_system
 
-CONTACT_CANDIDATES = 0          # master elements either side a contact may move onto: 0 keeps each
-                                # on the element the mesh centres on it (slips are a few mm on
-                                # 60–80 mm segments; beyond its ends the segment is extended)
 
 
 class BeamStructure(CompiledStructure):
@@ -44,18 +41,12 @@ class BeamStructure(CompiledStructure):
         self._extra_X0 = (np.array([[eye[0], eye[1] - d.mounting.shackle_length]])
                           if self.shackle else np.zeros((0, 2)))
         n_c = self.n_contacts = len(mesh.contact_slave)
-        self.contact_elem0 = mesh.contact_elem0
-        half_of_elem = np.zeros(mesh.n_elem, dtype=int)
-        for h, elems in enumerate(mesh.half_elems):
-            half_of_elem[elems] = h
-        elem_first = np.array([mesh.half_elems[half_of_elem[e]][0] for e in range(mesh.n_elem)])
-        elem_last = np.array([mesh.half_elems[half_of_elem[e]][-1] for e in range(mesh.n_elem)])
-        cand = np.array([np.clip(np.arange(e - CONTACT_CANDIDATES, e + CONTACT_CANDIDATES + 1),
-                                 elem_first[e], elem_last[e]) for e in mesh.contact_elem0],
-                        dtype=int).reshape(n_c, 2 * CONTACT_CANDIDATES + 1)
-        self.cand_lo, self.cand_hi = cand.min(axis=1), cand.max(axis=1)
+        # each contact keeps its master window (one or two segments, ``geometry``); the
+        # kernel picks the segment, so the compiled system never changes in a run
+        self.contact_elem0 = mesh.contact_elems[:, 0].copy()
+        self.cand_lo = self.cand_hi = self.contact_elem0
         self.dofs = build_dof_map(mesh, self._extra_X0, seat_x_prescribed=self.seat_x_prescribed,
-                                  rear_fixed_z=not self.shackle, contact_elems=cand)
+                                  rear_fixed_z=not self.shackle, contact_nodes=mesh.contact_nodes)
         self.asm = BandedAssembler(self.dofs)
         self.output_layout = OutputLayout(len(d.leaves), len(d.gauges))
         nd = self.dofs.node_dofs
@@ -118,7 +109,7 @@ class BeamStructure(CompiledStructure):
         key = state.contact_elem.tobytes()
         system = self._systems.get(key)
         if system is None:
-            X0c, offc, dofs_c, arc0, len0 = self._contact_arrays(state.contact_elem)
+            X0c, offc, dofs_c, arc0, len0 = self._contact_arrays()
             contacts = Contacts(X0c, offc, dofs_c, arc0, len0, self._contact_side,
                                 self.asm.targets(dofs_c))
             system = self._systems[key] = make_system(self, self._leaves, self._link, contacts,
@@ -135,15 +126,31 @@ class BeamStructure(CompiledStructure):
                 self._system(state), self._output_spec, self._control)
         return constants
 
-    def _contact_arrays(self, elem):
+    def _contact_arrays(self):
+        """X0, offsets (n_c, 4, 2), DOFs (n_c, 12), arc start and length of the two master
+        segments (n_c, 2; length 0: one segment) of the contacts (``contact._contact_kernel``)."""
         m = self.mesh
-        a, b = m.conn[elem, 0], m.conn[elem, 1]
-        s = m.contact_slave
-        nodes = np.stack([s, a, b], axis=1)                                  # (n_c, 3)
-        X0 = m.X0[nodes]                                                      # (n_c, 3, 2)
-        off = np.stack([m.contact_offset0, m.fibre_offset0[a], m.fibre_offset0[b]], axis=1)
-        dofs = self.dofs.node_dofs[nodes].reshape(len(s), 9)
-        return X0, off, dofs, m.fibre_arc0[elem], m.fibre_len0[elem]
+        nodes = m.contact_nodes                                               # (n_c, 4)
+        X0 = m.X0[nodes]
+        off = np.concatenate([m.contact_offset0[:, None], m.fibre_offset0[nodes[:, 1:]]], axis=1)
+        dofs = self.dofs.node_dofs[nodes].reshape(len(nodes), 12)
+        e = m.contact_elems
+        two = e[:, 1] != e[:, 0]
+        arc0 = m.fibre_arc0[e]
+        len0 = np.column_stack([m.fibre_len0[e[:, 0]], np.where(two, m.fibre_len0[e[:, 1]], 0.0)])
+        return X0, off, dofs, arc0, len0
+
+    def leaf_gaps(self, state) -> np.ndarray:
+        """The gap at every contact of ``state`` (``model.LEAF_GAP_DTYPE``): leaves numbered
+        from 1 (main), x the free position of the lower leaf's node (m), gap (m, + open)."""
+        ev = self.evaluate(state.u, state.v, state, 1.0)
+        m = self.mesh
+        out = np.zeros(self.n_contacts, dtype=LEAF_GAP_DTYPE)
+        out["upper"] = m.contact_master_leaf + 1
+        out["lower"] = m.contact_master_leaf + 2
+        out["x"] = m.X0[m.contact_slave, 0]
+        out["gap"] = ev["contact"].gap
+        return out
 
     # ------------------------------------------------------------------ results
     @property

@@ -12,14 +12,23 @@ stack height H_k. Each half-leaf is a chain of elements from the clamp edge (nod
 tied to the seat) to its end. Leaves below the main leaf carry a pad at their ends that
 fills the gap to the leaf above, so that in the free shape the pads just touch.
 The eye centre is taken on the main leaf's neutral line at its end (no eye offset).
+
+Contacts (docs/specification.md §4.2): every node of a lower leaf's half outside the
+clamp is a slave against the bottom fibre of the leaf above — its top fibre, and at its
+tip the pad top. Along a common normal of the parallel lines the free gap between the
+two fibres is g0 = H_k − H_{k−1} − (t_{k−1} + t_k)/2 (zero where the leaves lie on each
+other, the taper's opening elsewhere, zero at a pad by construction); each slave point
+is offset along its node's normal so that its gap to the straight master segment is g0
+in the free shape (the chord of a curved fibre would otherwise add its sagitta, up to
+0.2 mm, as clearance or penetration). Master: the element the slave lies over, with the
+neighbour it is nearer as a second candidate segment when it lies within a quarter
+element of a master node (``contact._contact_kernel`` picks the segment).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-
-from .design import Design
 
 GAUSS_POINTS, GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
 GAUSS_POINTS = 0.5 * (GAUSS_POINTS + 1.0)       # on [0, 1]
@@ -45,14 +54,18 @@ class Mesh:
     tip_nodes: np.ndarray     # (n_leaf, 2) end node of [front, rear] half of every leaf
     half_nodes: tuple         # per (leaf, side): node indices from clamp to tip
     half_elems: tuple         # per (leaf, side): element indices from clamp to tip
-    # contacts: slave point = pad top of a lower leaf's tip, master = upper leaf's bottom fibre
+    # contacts: slave point = a lower leaf's top fibre (pad top at its tip) at a node,
+    # master = up to two segments of the upper leaf's bottom fibre (module docstring)
     contact_slave: np.ndarray     # (n_c,) slave node
     contact_offset0: np.ndarray   # (n_c, 2) slave point offset from its node, free shape
-    contact_master_leaf: np.ndarray  # (n_c,)
+    contact_nodes: np.ndarray     # (n_c, 4) slave, master a, b, c (c = b: one segment)
+    contact_elems: np.ndarray     # (n_c, 2) master elements a–b, b–c (equal: one segment)
+    contact_master_leaf: np.ndarray  # (n_c,) leaf above (0 = main)
     contact_side: np.ndarray      # (n_c,)
-    contact_elem0: np.ndarray     # (n_c,) initial master element
-    contact_xi0: np.ndarray       # (n_c,) initial position on it
-    pad_thickness: np.ndarray     # (n_c,)
+    contact_pad: np.ndarray       # (n_c,) bool: the slave point is the tip pad's top
+    contact_gap0: np.ndarray      # (n_c,) free gap g0 (m)
+    pad_thickness: np.ndarray     # (n_c,) pad height above the top fibre (m, 0 off the tip)
+    pad_outside: np.ndarray       # (n_c,) how far a pad lies beyond the end of the leaf above (m, <= 0 inside)
     fibre_offset0: np.ndarray     # (n_node, 2) bottom-fibre offset of every node, free shape
     fibre_arc0: np.ndarray        # (n_elem,) arc coordinate of the bottom fibre at node a of each element
     fibre_len0: np.ndarray        # (n_elem,) free length of each element's bottom-fibre segment
@@ -79,7 +92,7 @@ def _main_leaf_line(camber: float, half_clamp: float, length: float, u: np.ndarr
     return -camber + camber * s**2, 2.0 * camber * s / span
 
 
-def _half_leaf_breakpoints(design: Design, k: int, side: int, half_clamp: float) -> np.ndarray:
+def _half_leaf_breakpoints(design, k: int, side: int, half_clamp: float) -> np.ndarray:
     """Horizontal distances that must be nodes of leaf ``k``'s half: clamp edge, taper
     limits, end, and an element centred on the tip of the leaf below (where it touches)."""
     leaf = design.leaves[k]
@@ -108,7 +121,7 @@ def _subdivide(points: np.ndarray, n_target: int) -> np.ndarray:
     return np.concatenate(nodes)
 
 
-def build_mesh(design: Design) -> Mesh:
+def build_mesh(design) -> Mesh:
     """Mesh the free shape of ``design`` (see the module docstring for the conventions)."""
     geo, mat = design.geometry, design.material
     c2 = geo.clamp_length / 2.0
@@ -116,7 +129,7 @@ def build_mesh(design: Design) -> Mesh:
     thick_c = np.array([lf.thickness_centre for lf in design.leaves])
     stack = np.concatenate([[0.0], np.cumsum(0.5 * (thick_c[:-1] + thick_c[1:]))])  # H_k
 
-    X, N, T, leaf_of, side_of, d_of = [], [], [], [], [], []
+    X, N, T, leaf_of, side_of, d_of, u_of = [], [], [], [], [], [], []
     conn, e_leaf, e_side, half_nodes, half_elems = [], [], [], [], []
     EA, kb, m_node_e = [], [], []
     tip_nodes = np.zeros((len(design.leaves), 2), dtype=int)
@@ -144,6 +157,7 @@ def build_mesh(design: Design) -> Mesh:
             leaf_of.extend([k] * len(d_nodes))
             side_of.extend([side] * len(d_nodes))
             d_of.extend(d_nodes)
+            u_of.extend(u_nodes)
             nodes = np.arange(start, start + len(d_nodes))
             tip_nodes[k, si] = nodes[-1]
             e0 = len(conn)
@@ -195,38 +209,76 @@ def build_mesh(design: Design) -> Mesh:
     for elems in half_elems:
         fibre_arc0[elems] = np.concatenate([[0.0], np.cumsum(fibre_len0[elems])[:-1]])
 
-    # contacts: pad of leaf k (k >= 1) at its tip against leaf k-1's bottom fibre
-    slave, offset, m_leaf, c_side, elem0, xi0, pads = [], [], [], [], [], [], []
     node_leaf = np.array(leaf_of)
     node_side = np.array(side_of)
-    for k in range(1, len(design.leaves)):
-        for si, side in enumerate((1, -1)):
-            tip = tip_nodes[k, si]
-            top = X0[tip] + 0.5 * thickness[tip] * normal0[tip]
-            elems = half_elems[2 * (k - 1) + si]
-            a, b = conn[elems, 0], conn[elems, 1]
-            fa_, fb_ = X0[a] + fibre_offset0[a], X0[b] + fibre_offset0[b]
-            seg = fb_ - fa_
-            xi = np.einsum("ij,ij->i", top - fa_, seg) / np.einsum("ij,ij->i", seg, seg)
-            j = int(np.argmin(np.abs(xi - 0.5)))
-            tau = seg[j] / np.linalg.norm(seg[j])
-            nu_up = side * np.array([-tau[1], tau[0]])
-            gap = float(np.dot(fa_[j] - top, nu_up))
-            slave.append(tip)
-            offset.append((0.5 * thickness[tip] + gap) * normal0[tip])
-            pads.append(gap)
-            m_leaf.append(k - 1)
-            c_side.append(side)
-            elem0.append(elems[j])
-            xi0.append(xi[j])
+    contacts = _contacts(design, np.array(d_of), np.array(u_of), stack, X0, normal0, thickness,
+                         conn, fibre_offset0, fibre_len0, half_nodes, half_elems)
     return Mesh(
         X0=X0, normal0=normal0, thickness=thickness, node_leaf=node_leaf, node_side=node_side,
         conn=conn, elem_leaf=np.array(e_leaf), elem_side=np.array(e_side), EA=np.array(EA),
         kb=np.array(kb), mass_node=mass, inertia_node=inertia,
         clamp_nodes=np.array([hn[0] for hn in half_nodes]), tip_nodes=tip_nodes,
         half_nodes=tuple(half_nodes), half_elems=tuple(half_elems),
-        contact_slave=np.array(slave, dtype=int), contact_offset0=np.array(offset).reshape(-1, 2),
-        contact_master_leaf=np.array(m_leaf, dtype=int), contact_side=np.array(c_side, dtype=int),
-        contact_elem0=np.array(elem0, dtype=int), contact_xi0=np.array(xi0),
-        pad_thickness=np.array(pads), fibre_offset0=fibre_offset0, fibre_arc0=fibre_arc0,
+        **contacts, fibre_offset0=fibre_offset0, fibre_arc0=fibre_arc0,
         fibre_len0=fibre_len0, front_eye=int(tip_nodes[0, 0]), rear_eye=int(tip_nodes[0, 1]))
+
+
+NEAR_NODE = 0.25          # a slave within this fraction of an element of a master node also
+                          # gets the master segment beyond that node as a candidate
+
+
+def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_offset0, fibre_len0,
+              half_nodes, half_elems) -> dict:
+    """The contact fields of ``Mesh`` (module docstring): d_of, u_of (n_node,) horizontal
+    distance and main-line coordinate of every node, stack (n_leaf,) H_k."""
+    geo = design.geometry
+    c2 = geo.clamp_length / 2.0
+    main = design.leaves[0]
+    out = {key: [] for key in ("slave", "offset", "nodes", "elems", "master", "side", "pad",
+                               "gap0", "pad_thickness", "outside")}
+    for k in range(1, len(design.leaves)):
+        upper, lower = design.leaves[k - 1], design.leaves[k]
+        for si, side in enumerate((1, -1)):
+            elems = half_elems[2 * (k - 1) + si]
+            a, b = conn[elems, 0], conn[elems, 1]
+            fa, fb = X0[a] + fibre_offset0[a], X0[b] + fibre_offset0[b]
+            seg = fb - fa                                              # (n_e, 2)
+            seg_len2 = np.einsum("ij,ij->i", seg, seg)
+            nodes = half_nodes[2 * k + si][1:]                         # outside the clamp
+            top = X0[nodes] + 0.5 * thickness[nodes, None] * normal0[nodes]
+            xi = (np.einsum("cj,ej->ce", top, seg) - np.einsum("ej,ej->e", fa, seg)[None, :]) / seg_len2
+            j = np.argmin(np.abs(xi - 0.5), axis=1)                    # the element it lies over
+            xi_j = xi[np.arange(len(nodes)), j]
+            tau = seg[j] / np.sqrt(seg_len2[j])[:, None]
+            nu = side * np.column_stack([-tau[:, 1], tau[:, 0]])       # upward normal
+            g_disc = np.einsum("ij,ij->i", fa[j] - top, nu)
+            # the free gap along the common normal: the upper fibre at the same main-line u
+            _, dz = _main_leaf_line(geo.camber, c2, main.length(side), u_of[nodes])
+            d_up = u_of[nodes] + stack[k - 1] * dz / np.sqrt(1.0 + dz**2)
+            gap0 = (stack[k] - stack[k - 1]
+                    - 0.5 * (upper.thickness(d_up) + lower.thickness(d_of[nodes])))
+            pad = nodes == nodes[-1]
+            gap0[pad] = 0.0                                            # the pad fills the gap
+            lo = np.where((xi_j < NEAR_NODE) & (j > 0), j - 1, j)
+            hi = np.where((xi_j > 1.0 - NEAR_NODE) & (j < len(elems) - 1), j + 1, lo + (lo < j))
+            window = np.column_stack([elems[lo], elems[hi]])
+            out["slave"].extend(nodes)
+            out["offset"].extend((0.5 * thickness[nodes] + g_disc - gap0)[:, None] * normal0[nodes])
+            out["nodes"].extend(np.column_stack([nodes, conn[window[:, 0], 0], conn[window[:, 0], 1],
+                                                 conn[window[:, 1], 1]]))
+            out["elems"].extend(window)
+            out["master"].extend([k - 1] * len(nodes))
+            out["side"].extend([side] * len(nodes))
+            out["pad"].extend(pad)
+            out["gap0"].extend(gap0)
+            out["pad_thickness"].extend(np.where(pad, g_disc, 0.0))
+            last = j == len(elems) - 1
+            out["outside"].extend(np.where(pad & last, (xi_j - 1.0) * np.sqrt(seg_len2[j]), -np.inf))
+    arr = {key: np.array(value) for key, value in out.items()}
+    return dict(contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"].reshape(-1, 2),
+                contact_nodes=arr["nodes"].astype(int).reshape(-1, 4),
+                contact_elems=arr["elems"].astype(int).reshape(-1, 2),
+                contact_master_leaf=arr["master"].astype(int), contact_side=arr["side"].astype(int),
+                contact_pad=arr["pad"].astype(bool), contact_gap0=arr["gap0"].astype(float),
+                pad_thickness=arr["pad_thickness"].astype(float),
+                pad_outside=arr["outside"].astype(float))

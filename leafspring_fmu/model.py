@@ -380,6 +380,13 @@ class LeafSpring:
         fidelity's 3D ``ModalStressField``)."""
         return self.structure.stress_field(self.state)
 
+    def leaf_gaps(self) -> np.ndarray:
+        """The gaps between neighbouring leaves at the current state: a numpy structured
+        array (``records.LEAF_GAP_DTYPE``), one row per node of a lower leaf inside the
+        overlap: ``upper``, ``lower`` (leaf numbers, 1 = main leaf), ``x`` (m, the node's
+        free position) and ``gap`` (m, + open, − penetration; at a tip, the pad's)."""
+        return self.structure.leaf_gaps(self.state)
+
     # ------------------------------------------------------------------ stepping
     def _advance(self, state, h, z_end, x_end, quasi_static, depth=0, with_stiffness=False):
         """The trial step of the back end from ``state``; a step that does not converge

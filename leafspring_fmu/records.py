@@ -52,13 +52,18 @@ class ModalLeaves(NamedTuple):
 
 class Contacts(NamedTuple):
     """Node-to-segment contacts (``contact._contact_kernel``)."""
-    X0: np.ndarray            # (n_c, 3, 2) slave, master a, master b
-    offset: np.ndarray        # (n_c, 3, 2)
-    dofs: np.ndarray          # (n_c, 9)
-    arc0: np.ndarray          # (n_c,)
-    len0: np.ndarray          # (n_c,)
+    X0: np.ndarray            # (n_c, 4, 2) slave, master a, b, c
+    offset: np.ndarray        # (n_c, 4, 2)
+    dofs: np.ndarray          # (n_c, 12)
+    arc0: np.ndarray          # (n_c, 2) arc start of the master segments a–b, b–c
+    len0: np.ndarray          # (n_c, 2) their free lengths (0: no segment b–c)
     side: np.ndarray          # (n_c,) ±1.0
-    targets: np.ndarray       # (n_c, 9, 9)
+    targets: np.ndarray       # (n_c, 12, 12)
+
+
+# ``LeafSpring.leaf_gaps()``: one row per contact (a node of a lower leaf inside the overlap)
+LEAF_GAP_DTYPE = np.dtype([("upper", np.int64), ("lower", np.int64), ("x", np.float64),
+                           ("gap", np.float64)])
 
 
 class ContactLaw(NamedTuple):

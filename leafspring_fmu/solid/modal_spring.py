@@ -407,8 +407,8 @@ class ModalStructure(CompiledStructure):
         for k, side, _ in tip_contacts(self.design):
             tag = "front" if side > 0 else "rear"
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
-            cont.append(np.concatenate([s, m, m]))
-        self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 9)
+            cont.append(np.concatenate([s, m, m, m]))
+        self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 12)
         kl, reach = envelope([body_dofs, self._contact_dofs], n_unknown)
         self.dofs = DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                            seat_z=seat_z, front_eye=tuple(node_dofs[fe, :2]),
@@ -422,13 +422,14 @@ class ModalStructure(CompiledStructure):
             ps = self._node_X0[self.node_key[(k, "pad_" + tag)]]
             pm = self._node_X0[self.node_key[(k - 1, "contact_" + tag)]]
             tau = side * np.array([normal[1], -normal[0]])          # outward tangent
-            X0.append([ps, pm, pm])
-            off.append([[0.0, 0.0], -PATCH_HALF_LENGTH * tau, PATCH_HALF_LENGTH * tau])
+            X0.append([ps, pm, pm, pm])
+            off.append([[0.0, 0.0], -PATCH_HALF_LENGTH * tau, PATCH_HALF_LENGTH * tau,
+                        PATCH_HALF_LENGTH * tau])
         n_c = len(X0)
-        self._c_X0 = np.array(X0, dtype=float).reshape(n_c, 3, 2)
-        self._c_off = np.array(off, dtype=float).reshape(n_c, 3, 2)
-        self._c_arc0 = np.zeros(n_c)
-        self._c_len0 = np.full(n_c, 2 * PATCH_HALF_LENGTH)
+        self._c_X0 = np.array(X0, dtype=float).reshape(n_c, 4, 2)
+        self._c_off = np.array(off, dtype=float).reshape(n_c, 4, 2)
+        self._c_arc0 = np.zeros((n_c, 2))          # one segment: the patch (no second one)
+        self._c_len0 = np.column_stack([np.full(n_c, 2 * PATCH_HALF_LENGTH), np.zeros(n_c)])
 
     def _build_mass(self):
         """Constant Craig–Bampton mass of the unknowns: dense (small, for ``modes``) and

@@ -71,7 +71,7 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
                                                                seat_x_prescribed)
     # bandwidth over elements and contacts
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6),
-              node_dofs[contact_nodes].reshape(len(contact_nodes), -1)]
+              node_dofs[contact_nodes].reshape(len(contact_nodes), 3 * contact_nodes.shape[1])]
     kl, reach = envelope(blocks, n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z, front_eye=tuple(node_dofs[mesh.front_eye, :2]),

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from .errors import DesignError
+from .geometry import free_shape_problems
 from .limits import CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, friction_order_problems
 
 DESIGNS_DIR = Path(__file__).with_name("designs")
@@ -360,10 +361,14 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
 
     if p:
         raise DesignError(p)
-    return Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
-                  material=material, geometry=geometry, mounting=mounting, contact=contact,
-                  friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
-                  rebound_limit=rebound, gauges=tuple(gauges), source=source)
+    design = Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
+                    material=material, geometry=geometry, mounting=mounting, contact=contact,
+                    friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
+                    rebound_limit=rebound, gauges=tuple(gauges), source=source)
+    p += free_shape_problems(design)            # leaves that overlap, pads off the leaf above
+    if p:
+        raise DesignError(p)
+    return design
 
 
 def builtin_designs() -> list[str]:

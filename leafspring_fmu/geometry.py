@@ -272,8 +272,10 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
             out["pad"].extend(pad)
             out["gap0"].extend(gap0)
             out["pad_thickness"].extend(np.where(pad, g_disc, 0.0))
-            last = j == len(elems) - 1
-            out["outside"].extend(np.where(pad & last, (xi_j - 1.0) * np.sqrt(seg_len2[j]), -np.inf))
+            # a pad beyond the end of the upper fibre; a leaf whose line would reach past the
+            # main leaf's end is built short (its tip at the line's end): that shortfall too
+            short = lower.length(side) - abs(X0[nodes[-1], 0])
+            out["outside"].extend(np.where(pad, (xi_j - 1.0) * np.sqrt(seg_len2[j]) + short, -np.inf))
     arr = {key: np.array(value) for key, value in out.items()}
     return dict(contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"].reshape(-1, 2),
                 contact_nodes=arr["nodes"].astype(int).reshape(-1, 4),
@@ -282,3 +284,45 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
                 contact_pad=arr["pad"].astype(bool), contact_gap0=arr["gap0"].astype(float),
                 pad_thickness=arr["pad_thickness"].astype(float),
                 pad_outside=arr["outside"].astype(float))
+
+
+OVERLAP_TOLERANCE = 1e-6      # m: free gap or pad overhang a design may have (round-off)
+
+
+def free_shape_problems(design) -> list[str]:
+    """Problems of the free shape of a design (a Design), each naming the leaf (1 = main),
+    the position x (mm) and the amount (mm): leaves that overlap (a negative free gap g0
+    between neighbouring leaves, or a leaf whose offset line folds because it lies farther
+    below the main leaf's line than that line's radius of curvature), and tip pads that
+    sit beyond the end of the leaf above."""
+    problems = []
+    geo = design.geometry
+    c2 = geo.clamp_length / 2.0
+    thick_c = np.array([lf.thickness_centre for lf in design.leaves])
+    stack = np.concatenate([[0.0], np.cumsum(0.5 * (thick_c[:-1] + thick_c[1:]))])
+    if geo.camber < 0.0:          # concave towards the leaves below: smallest radius at the clamp edge
+        for k, leaf in enumerate(design.leaves):
+            span = min(design.leaves[0].length(side) for side in (1, -1)) - c2
+            radius = span**2 / (2.0 * -geo.camber)
+            depth = stack[k] + 0.5 * leaf.thickness_centre
+            if depth > radius:
+                problems.append(
+                    f"leaf {k + 1}: overlaps the leaf above in the free shape at x = "
+                    f"±{c2 / 1e-3:.1f} mm by {(depth - radius) / 1e-3:.2f} mm (its bottom fibre "
+                    f"lies {depth / 1e-3:.1f} mm below the main leaf's line, whose radius of "
+                    f"curvature there is {radius / 1e-3:.1f} mm)")
+    if problems:
+        return problems
+    mesh = build_mesh(design)
+    x = mesh.X0[mesh.contact_slave, 0] / 1e-3
+    for c in np.flatnonzero(mesh.contact_gap0 < -OVERLAP_TOLERANCE):
+        problems.append(f"leaf {mesh.contact_master_leaf[c] + 2}: overlaps leaf "
+                        f"{mesh.contact_master_leaf[c] + 1} in the free shape at x = {x[c]:.1f} mm "
+                        f"by {-mesh.contact_gap0[c] / 1e-3:.2f} mm")
+    for c in np.flatnonzero(mesh.pad_outside > OVERLAP_TOLERANCE):
+        side, k = mesh.contact_side[c], mesh.contact_master_leaf[c] + 1
+        tip = side * design.leaves[k].length(side) / 1e-3          # where the design puts it
+        problems.append(f"leaf {k + 1}: its tip pad at x = {tip:.1f} mm "
+                        f"sits {mesh.pad_outside[c] / 1e-3:.2f} mm beyond the end of leaf "
+                        f"{mesh.contact_master_leaf[c] + 1} (allowed: on the leaf above)")
+    return problems

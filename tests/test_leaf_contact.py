@@ -1,0 +1,195 @@
+"""Contact along the whole overlap of neighbouring leaves (beam fidelity), ``leaf_gaps``,
+and the refusal of free shapes whose leaves overlap.
+
+References: an independent measurement of the gaps from the nodal displacements (the
+lower leaf's top fibre against the polyline of the upper leaf's bottom fibre); the
+bending of n equal frictionless leaves (n times one leaf); the deflection of a stack of
+graduated leaves that touch at the tips of the shorter ones (Castigliano, solved here)
+and the handbook's beam of uniform strength, δ = 6 P a³ / (E n b t³) (docs/specification.md
+§4.2 derives both for this geometry).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from leafspring_fmu import LeafSpring
+from leafspring_fmu.design import design_from_dict
+from leafspring_fmu.errors import DesignError
+from leafspring_fmu.records import LEAF_GAP_DTYPE
+
+E, WIDTH, CLAMP = 200e9, 0.09, 0.15
+PENETRATION_LIMIT = 1e-3        # m: penalty penetration only (the issue's bound)
+SAGITTA = 0.25e-3               # m: a 60 mm chord of a 1.8 m radius fibre (leaf_gaps measures
+                                # to the chord with the free shape's sagitta taken out)
+
+
+def _fibre_points(mesh, nodal, nodes, sign):
+    """Top (sign +1) or bottom (−1) fibre points (m, 2) of ``nodes`` displaced by ``nodal``."""
+    th = nodal[nodes, 2]
+    off = sign * 0.5 * mesh.thickness[nodes, None] * mesh.normal0[nodes]
+    c, s = np.cos(th), np.sin(th)
+    return (mesh.X0[nodes] + nodal[nodes, :2]
+            + np.column_stack([c * off[:, 0] - s * off[:, 1], s * off[:, 0] + c * off[:, 1]]))
+
+
+def fibre_gaps(spring) -> np.ndarray:
+    """Gap (m, + open) of the lower leaf's top fibre at each of its nodes outside the clamp
+    to the polyline through the upper leaf's bottom-fibre points, from the nodal
+    displacements alone; in the order of ``leaf_gaps``' rows within each half."""
+    mesh = spring.structure.mesh
+    nodal = spring.nodal_displacements(spring.state.u)
+    gaps = []
+    for k in range(1, mesh.n_leaf):
+        for si, side in enumerate((1, -1)):
+            upper = _fibre_points(mesh, nodal, mesh.half_nodes[2 * (k - 1) + si], -1.0)
+            top = _fibre_points(mesh, nodal, mesh.half_nodes[2 * k + si][1:], 1.0)
+            j = np.clip(np.searchsorted(np.abs(upper[:, 0]), np.abs(top[:, 0])) - 1, 0,
+                        len(upper) - 2)
+            tau = upper[j + 1] - upper[j]
+            tau /= np.linalg.norm(tau, axis=1)[:, None]
+            nu = side * np.column_stack([-tau[:, 1], tau[:, 0]])
+            gaps.append(np.einsum("ij,ij->i", upper[j] - top, nu))
+    return np.concatenate(gaps)
+
+
+@pytest.mark.parametrize("name", ["multileaf-8", "taper-4leaf"])
+def test_leaves_do_not_pass_through_each_other(name):
+    """From the rebound limit to 60 % of the jounce limit the leaves touch with penalty
+    penetration only, at every node inside every overlap; ``leaf_gaps`` agrees with the
+    fibres measured from the nodal displacements within a chord's sagitta."""
+    spring = LeafSpring(name, quasi_static=True)
+    d = spring.design
+    free = spring.leaf_gaps()
+    assert free.dtype == LEAF_GAP_DTYPE
+    n_lower = sum(len(h) - 1 for h in spring.structure.mesh.half_nodes[2:])
+    assert len(free) == n_lower                        # every lower-leaf node outside the clamp
+    assert np.all(free["lower"] == free["upper"] + 1)
+    assert free["gap"].min() > -1e-9                   # touching or open in the free shape
+    lowest, lowest_fibre = np.inf, np.inf
+    for z in np.linspace(-d.rebound_limit, 0.6 * d.jounce_limit, 9):
+        spring.preload(z)
+        gaps, measured = spring.leaf_gaps(), fibre_gaps(spring)
+        assert np.abs(gaps["gap"] - measured).max() < SAGITTA
+        lowest, lowest_fibre = min(lowest, gaps["gap"].min()), min(lowest_fibre, measured.min())
+    assert lowest > -PENETRATION_LIMIT
+    assert lowest_fibre > -PENETRATION_LIMIT
+    assert lowest < 0.0                                # the leaves did press on each other
+
+
+# --------------------------------------------------------------------------- flat stacks
+def flat_stack(lengths_mm, thickness_mm, name):
+    """A flat (camber 0) stack of leaves of the given centre-to-end lengths, frictionless,
+    with a stiff contact (stiffness 1e9 N/mm², exponent 2: 0.4 µm of penetration per
+    160 N) so that the stiffness is the leaves'."""
+    leaves = [{"front_length_mm": L, "thickness_centre_mm": thickness_mm} for L in lengths_mm]
+    return design_from_dict({
+        "name": name, "geometry": {"width_mm": WIDTH / 1e-3, "clamp_length_mm": CLAMP / 1e-3,
+                                   "camber_mm": 0.0}, "leaf": leaves,
+        "contact": {"stiffness_N_per_mm": 1e9, "exponent": 2.0},
+        "friction": {"interleaf_static": 0.0, "interleaf_dynamic": 0.0,
+                     "shackle_static": 0.0, "shackle_dynamic": 0.0},
+        "mesh": {"elements_per_half_leaf": 16}})
+
+
+def secant_rate(design, z):
+    """Seat force over deflection (N/m) loaded quasi-statically from the free shape to z,
+    and the largest contact penetration (m)."""
+    spring = LeafSpring(design, quasi_static=True)
+    spring.preload(z, increment=z / 4)
+    gaps = spring.leaf_gaps()["gap"]
+    return spring.outputs()["Fz"] / z, max(0.0, -gaps.min()) if len(gaps) else 0.0
+
+
+Z_SMALL = 2e-3          # m of seat travel on 400 mm cantilevers: rotations < 1 %
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_equal_frictionless_leaves_are_n_times_as_stiff(n):
+    """n equal flat leaves in frictionless contact bend about their own neutral axes: the
+    stack is n times as stiff as one leaf. Tolerance: the contact compliance in series,
+    the penetration over the deflection, with margin (2 % of the penetration ratio + 0.2 %
+    for the slip of the lower leaves' tips along the chord of the upper ones)."""
+    one, _ = secant_rate(flat_stack([475.0], 10.0, "one"), Z_SMALL)
+    stack, pen = secant_rate(flat_stack([475.0] * n, 10.0, f"equal-{n}"), Z_SMALL)
+    assert pen < 1e-3 * Z_SMALL
+    assert stack / one == pytest.approx(n, rel=2e-3 + 2.0 * n * pen / Z_SMALL)
+
+
+def tip_contact_stack(a, EI, P):
+    """Tip deflection (m) of the top leaf of a stack of cantilevers of lengths a (m,
+    decreasing, common EI) under a tip load P (N) when each shorter leaf touches the one
+    above at its tip only (Castigliano; compatibility at each of those tips)."""
+    def w(F, c, x):                     # deflection at x of a cantilever loaded by F at c
+        return np.where(x <= c, F * x**2 * (3 * c - x), F * c**2 * (3 * x - c)) / (6 * EI)
+    n = len(a)
+    A, b = np.zeros((n - 1, n - 1)), np.zeros(n - 1)
+    for k in range(n - 1):              # w_k(a_{k+1}) = w_{k+1}(a_{k+1}), unknowns R_k
+        x = a[k + 1]
+        b[k] = -w(P, a[0], x) if k == 0 else 0.0
+        if k > 0:
+            A[k, k - 1] = w(1.0, a[k], x)
+        A[k, k] = -2.0 * w(1.0, x, x)
+        if k + 2 < n:
+            A[k, k + 1] = w(1.0, a[k + 2], x)
+    R = np.linalg.solve(A, b)
+    return float(w(P, a[0], a[0]) - w(R[0], a[1], a[0])), R
+
+
+def test_graduated_leaves_against_uniform_strength_beam():
+    """Four flat graduated leaves, a_k = a (n − k + 1)/n beyond the clamp: the model's rate
+    against the stack that touches at the shorter leaves' tips (solved above; tolerance:
+    the penalty penetration over the deflection, with margin, and 0.3 % for the mesh) and
+    against the handbook's triangular plate δ = 6 P a³ / (E n b t³): the stepped stack is
+    stiffer by the factor 1 − δ_step/δ_plate that docs/specification.md §4.2 derives
+    (0.904 for n = 4 with tip contact; 0.837 for the stepped beam that shares one
+    curvature), so the model's δ/δ_plate must lie in [0.837, 1]."""
+    n, a, t = 4, 0.4, 0.010
+    lengths = CLAMP / 2 + a * (n - np.arange(n)) / n
+    rate, pen = secant_rate(flat_stack(list(lengths / 1e-3), t / 1e-3, "graduated-4"), Z_SMALL)
+    EI = E * WIDTH * t**3 / 12
+    P = 1.0
+    delta_tip, R = tip_contact_stack(lengths - CLAMP / 2, EI, P)
+    assert np.all(R > 0)                                  # every tip presses
+    assert rate == pytest.approx(2 * P / delta_tip, rel=3e-3 + 2.0 * n * pen / Z_SMALL)
+    delta_plate = 6 * P * a**3 / (E * n * WIDTH * t**3)
+    H = np.sum(1.0 / np.arange(1, n + 1))
+    stepped = (1.5 * n**2 - 1.5 * n + H) / (1.5 * n**2)   # stepped beam / triangular plate
+    ratio = (2 * P / rate) / delta_plate
+    assert stepped < ratio < 1.0
+    assert ratio == pytest.approx(delta_tip / delta_plate, rel=5e-3)
+
+
+# --------------------------------------------------------------------------- bad input
+def _two_leaves(camber_mm, lengths_mm, thickness_mm=17.0):
+    return {"name": "two", "geometry": {"camber_mm": camber_mm, "clamp_length_mm": 150.0},
+            "leaf": [{"front_length_mm": L, "thickness_centre_mm": thickness_mm}
+                     for L in lengths_mm]}
+
+
+def test_free_shape_with_folded_leaves_is_refused():
+    """Reverse camber tighter than the stack: R = span²/(2|camber|) = 225² / 400 = 126.6 mm
+    at the clamp edge, leaf 6's bottom fibre 5 × 25 + 12.5 = 137.5 mm below the line."""
+    doc = _two_leaves(-200.0, [300.0] * 6, 25.0)
+    with pytest.raises(DesignError) as err:
+        design_from_dict(doc)
+    text = str(err.value)
+    assert "leaf 6: overlaps the leaf above in the free shape at x = ±75.0 mm by 10.94 mm" in text
+    assert "leaf 5: overlaps" not in text                # 4 × 25 + 12.5 = 112.5 < 126.6 mm
+
+
+def test_pad_beyond_the_leaf_above_is_refused():
+    """Reverse camber, equal lengths: along the normals the lower leaf's tip pad leans out
+    by (t₁ + t₂)/2 · slope beyond the end of the leaf above."""
+    doc = _two_leaves(-60.0, [800.0, 800.0])
+    with pytest.raises(DesignError) as err:
+        design_from_dict(doc)
+    problems = err.value.problems
+    assert len(problems) == 2                              # front and rear pad
+    slope = 2 * 0.06 / (0.8 - 0.075)
+    amount = 0.017 * slope / np.sqrt(1 + slope**2)         # (17 + 17)/2 mm along the normal
+    for p, x in zip(problems, ("800.0", "-800.0")):
+        assert p.startswith(f"leaf 2: its tip pad at x = {x} mm sits ")
+        assert "beyond the end of leaf 1" in p
+        assert float(p.split(" sits ")[1].split(" mm")[0]) == pytest.approx(amount / 1e-3, rel=0.05)
+    design_from_dict(_two_leaves(60.0, [800.0, 800.0]))   # cambered the usual way: fine

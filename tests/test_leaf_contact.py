@@ -24,26 +24,29 @@ SAGITTA = 0.25e-3               # m: a 60 mm chord of a 1.8 m radius fibre (leaf
                                 # to the chord with the free shape's sagitta taken out)
 
 
-def _fibre_points(mesh, nodal, nodes, sign):
-    """Top (sign +1) or bottom (−1) fibre points (m, 2) of ``nodes`` displaced by ``nodal``."""
+def _fibre_points(mesh, nodal, nodes, sign, pad=0.0):
+    """Top (sign +1) or bottom (−1) fibre points (m, 2) of ``nodes`` displaced by ``nodal``;
+    ``pad``: a height (m) on top of the last node (a tip pad)."""
     th = nodal[nodes, 2]
-    off = sign * 0.5 * mesh.thickness[nodes, None] * mesh.normal0[nodes]
+    height = 0.5 * mesh.thickness[nodes]
+    height[-1] += pad
+    off = sign * height[:, None] * mesh.normal0[nodes]
     c, s = np.cos(th), np.sin(th)
     return (mesh.X0[nodes] + nodal[nodes, :2]
             + np.column_stack([c * off[:, 0] - s * off[:, 1], s * off[:, 0] + c * off[:, 1]]))
 
 
 def fibre_gaps(spring) -> np.ndarray:
-    """Gap (m, + open) of the lower leaf's top fibre at each of its nodes outside the clamp
-    to the polyline through the upper leaf's bottom-fibre points, from the nodal
-    displacements alone; in the order of ``leaf_gaps``' rows within each half."""
+    """Gap (m, + open) of the lower leaf's top fibre (its pad's top at the tip) at each of
+    its nodes outside the clamp to the polyline through the upper leaf's bottom-fibre
+    points, from the nodal displacements alone; in the order of ``leaf_gaps``' rows."""
     mesh = spring.structure.mesh
     nodal = spring.nodal_displacements(spring.state.u)
-    gaps = []
+    gaps, pads = [], iter(mesh.pad_thickness[mesh.contact_pad])
     for k in range(1, mesh.n_leaf):
         for si, side in enumerate((1, -1)):
             upper = _fibre_points(mesh, nodal, mesh.half_nodes[2 * (k - 1) + si], -1.0)
-            top = _fibre_points(mesh, nodal, mesh.half_nodes[2 * k + si][1:], 1.0)
+            top = _fibre_points(mesh, nodal, mesh.half_nodes[2 * k + si][1:], 1.0, next(pads))
             j = np.clip(np.searchsorted(np.abs(upper[:, 0]), np.abs(top[:, 0])) - 1, 0,
                         len(upper) - 2)
             tau = upper[j + 1] - upper[j]
@@ -193,3 +196,21 @@ def test_pad_beyond_the_leaf_above_is_refused():
         assert "beyond the end of leaf 1" in p
         assert float(p.split(" sits ")[1].split(" mm")[0]) == pytest.approx(amount / 1e-3, rel=0.05)
     design_from_dict(_two_leaves(60.0, [800.0, 800.0]))   # cambered the usual way: fine
+
+
+def test_modal_leaves_do_not_pass_through_each_other(tmp_path):
+    """The modal fidelity's leaves (taper-4leaf, contacts at the tip pads only) from the
+    rebound limit to 60 % of the jounce limit: the recovered faces of neighbouring leaves
+    never overlap by more than the penalty penetration (``leaf_gaps`` on the faces, the
+    pads' own gaps at the tips)."""
+    spring = LeafSpring("taper-4leaf", fidelity="modal", quasi_static=True, cache_dir=tmp_path)
+    d = spring.design
+    free = spring.leaf_gaps()
+    assert free.dtype == LEAF_GAP_DTYPE
+    assert set(free["upper"]) == {1, 2, 3} and np.all(free["lower"] == free["upper"] + 1)
+    assert free["gap"].min() > -1e-6                       # the solid leaves nest in the free shape
+    lowest = np.inf
+    for z in np.linspace(-d.rebound_limit, 0.6 * d.jounce_limit, 9):
+        spring.preload(z)
+        lowest = min(lowest, spring.leaf_gaps()["gap"].min())
+    assert -PENETRATION_LIMIT < lowest < 0.0

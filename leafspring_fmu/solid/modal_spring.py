@@ -53,7 +53,7 @@ from ..assembly import EXTRA, NODE, SEAT_X, BandedAssembler, DofMap, envelope, n
 from ..errors import DesignError
 from ..friction import MODEL_CODES
 from ..outputs import OutputLayout
-from ..records import Contacts, ModalLeaves, ModalOutputs, Slider
+from ..records import LEAF_GAP_DTYPE, Contacts, ModalLeaves, ModalOutputs, Slider
 from ..step_kernel import CarriedLayout, step_constants
 from ..stress import StressField
 from ..structure import NO_LINK, CompiledStructure, controls, make_system
@@ -513,6 +513,36 @@ class ModalStructure(CompiledStructure):
         clamp = sum(d.material.density * d.geometry.width * lf.thickness_centre * d.geometry.clamp_length
                     for lf in d.leaves)
         return float(total - clamp)
+
+    def leaf_gaps(self, state) -> np.ndarray:
+        """The gaps between neighbouring leaves at ``state`` (``records.LEAF_GAP_DTYPE``):
+        at every section of a lower leaf outside the clamp, the top face's mid-width node
+        against the polyline of the upper leaf's bottom face (positions recovered from the
+        modal coordinates, ``stress_field``), signed along the polyline's upward normal;
+        at the tip, the pad contact's gap. x: the section's free position (m)."""
+        pos = self.stress_field(state).coordinates[:, [0, 2]]
+        pos0 = self.reduced.coordinates[:, [0, 2]]
+        pad_gap = self.evaluate(state.u, state.v, state, 1.0)["contact"].gap
+        c2 = self.design.geometry.clamp_length / 2.0
+        rows = []
+        for i, (k, side, _) in enumerate(tip_contacts(self.design)):
+            lower, upper = self._sections[k], self._sections[k - 1]
+            mid = lower.shape[2] // 2
+            top, bottom = lower[:, -1, mid], upper[:, 0, mid]
+            d_top, d_bottom = side * pos0[top, 0], side * pos0[bottom, 0]
+            top = top[(d_top > c2 + 1e-9) & (d_top < d_top.max() - 1e-9)]
+            bottom = bottom[d_bottom >= c2 - 1e-9]
+            bottom = bottom[np.argsort(side * pos0[bottom, 0])]
+            B, P = pos[bottom], pos[top]
+            j = np.clip(np.searchsorted(side * B[:, 0], side * P[:, 0]) - 1, 0, len(B) - 2)
+            tau = B[j + 1] - B[j]
+            tau /= np.linalg.norm(tau, axis=1)[:, None]
+            nu = side * np.column_stack([-tau[:, 1], tau[:, 0]])
+            gap = np.einsum("ij,ij->i", B[j] - P, nu)
+            pad_x = side * self.design.leaves[k].length(side)
+            for x, g in zip(np.append(pos0[top, 0], pad_x), np.append(gap, pad_gap[i])):
+                rows.append((k, k + 1, x, g))
+        return np.array(rows, dtype=LEAF_GAP_DTYPE)
 
     def nodal_displacements(self, u) -> np.ndarray:
         """(n_interface_node, 3) (ux, uz, θ) of the dummy-part nodes."""

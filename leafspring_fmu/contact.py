@@ -16,9 +16,10 @@ Normal force (docs/specification.md §4.2): F_n = k·g_N^e + k_lin·g_N − c·s
 Generalised internal force f = −F_n·∂g/∂y + f_t·∂S/∂y (y = P, A, B) mapped to the
 twelve nodal DOFs [slave (ux, uz, θ), master a, master b, master c]. The consistent
 tangent, including the return-mapped friction, is obtained by complex-step
-differentiation (exact to round-off): every branch is decided on real parts. A contact
-whose real evaluation carries no force (open) costs no tangent: the kernel returns the
-tangents of the closed contacts only (``active``), so their assembly skips the open ones.
+differentiation (exact to round-off): every branch is decided on real parts. An open
+contact (g ≥ 0) costs its real kinematics only (``_contact_gap``): the kernel returns the
+tangents of the penetrating contacts only (``active``), so their assembly skips the
+open ones.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .friction import MODEL_CODES, friction_force
-from .jit import callee, kernel
+from .jit import inlined, kernel
 
 COMPLEX_STEP = 1e-30
 N_POINT, N_DOF = 4, 12          # slave, master a, b, c; their (ux, uz, θ)
@@ -56,92 +57,28 @@ class ContactResult:
     xi: np.ndarray       # (n,)
 
 
-@callee
-def _contact_force(c, qc, qdot, cos_th, sin_th, X0, offset0, side, arc0, len0, seg, k_n, expo,
-                   k_lin, c_damp, ramp_len, f_old, S_old, stick_old, mu_s, mu_d, model, k_t,
-                   v_s, v_t, dt, fc, px, pz, ox, oz, vx, vz):
-    """Contact c at the (complex) nodal displacements qc (12,) on master segment ``seg``
-    (0: A–B, 1: B–C; -1: choose it from the real parts). Writes the generalised force
-    into fc (12,) and returns (g, ξ, S, F_n, f_t, stick, damping ramp, segment)."""
+@inlined
+def _contact_gap(c, q, X0, offset0, side, arc0, len0, px, pz):
+    """The real kinematics of contact c at the nodal displacements q (n, 12): (g, ξ, S,
+    master segment) as ``_contact_force`` decides them, in real arithmetic (what an
+    open contact costs). px, pz: (4,) work arrays."""
     for i in range(N_POINT):
-        # cos/sin of θ + i·h to first order (exact for a complex step)
-        dth = qc[3 * i + 2].imag
-        cs = cos_th[i] - 1j * dth * sin_th[i]
-        sn = sin_th[i] + 1j * dth * cos_th[i]
-        ox[i] = offset0[c, i, 0] * cs - offset0[c, i, 1] * sn
-        oz[i] = offset0[c, i, 0] * sn + offset0[c, i, 1] * cs
-        px[i] = X0[c, i, 0] + qc[3 * i] + ox[i]
-        pz[i] = X0[c, i, 1] + qc[3 * i + 1] + oz[i]
-    if seg < 0:
-        seg = 0
-        if len0[c, 1] > 0.0:
-            bx, bz = px[2].real - px[1].real, pz[2].real - pz[1].real
-            if (px[0].real - px[1].real) * bx + (pz[0].real - pz[1].real) * bz > bx * bx + bz * bz:
-                seg = 1                                   # P lies beyond B: segment B–C
+        cs, sn = np.cos(q[c, 3 * i + 2]), np.sin(q[c, 3 * i + 2])
+        px[i] = X0[c, i, 0] + q[c, 3 * i] + offset0[c, i, 0] * cs - offset0[c, i, 1] * sn
+        pz[i] = X0[c, i, 1] + q[c, 3 * i + 1] + offset0[c, i, 0] * sn + offset0[c, i, 1] * cs
+    seg = 0
+    if len0[c, 1] > 0.0:
+        bx, bz = px[2] - px[1], pz[2] - pz[1]
+        if (px[0] - px[1]) * bx + (pz[0] - pz[1]) * bz > bx * bx + bz * bz:
+            seg = 1                                       # P lies beyond B: segment B–C
     ia, ib = 1 + seg, 2 + seg
     dx, dz = px[ib] - px[ia], pz[ib] - pz[ia]
-    L2 = dx * dx + dz * dz
-    Lr = np.sqrt(L2.real)
-    L = Lr + 1j * (L2.imag / (2.0 * Lr))            # sqrt to first order in the step
+    L = np.sqrt(dx * dx + dz * dz)
     tx, tz = dx / L, dz / L
-    nx, nz = -side[c] * tz, side[c] * tx
-    apx, apz = px[ia] - px[0], pz[ia] - pz[0]          # A - P
-    g = apx * nx + apz * nz
+    apx, apz = px[ia] - px[0], pz[ia] - pz[0]             # A - P
+    g = side[c] * (apz * tx - apx * tz)
     xi = -(apx * tx + apz * tz) / L
-    # point velocities (rigid offsets rotate with their nodes)
-    for i in range(N_POINT):
-        w = qdot[c, 3 * i + 2]
-        vx[i] = qdot[c, 3 * i] - w * oz[i]
-        vz[i] = qdot[c, 3 * i + 1] + w * ox[i]
-    g_dot = ((vx[ia] - vx[0]) * nx + (vz[ia] - vz[0]) * nz
-             - (apx * tx + apz * tz) * (nx * (vx[ib] - vx[ia]) + nz * (vz[ib] - vz[ia])) / L)
-    Fn = 0.0 * g
-    ramp = 0.0 * g
-    if g.real < 0.0:
-        gN = -g
-        pw = gN.real ** expo
-        Fn = k_n * (pw + 1j * (expo * pw / gN.real) * gN.imag) + k_lin * gN
-        x = gN / ramp_len
-        if x.real >= 1.0:
-            ramp = 1.0 + 0.0 * g
-        else:
-            ramp = x * x * (3.0 - 2.0 * x)
-        Fn = Fn - c_damp * ramp * g_dot
-        if Fn.real <= 0.0:
-            Fn = 0.0 * g
-    S = arc0[c, seg] + xi * len0[c, seg]
-    ft = 0.0 * g
-    stick = True
-    if Fn.real > 0.0:
-        ft, stick = friction_force(model, f_old[c] + 0.0j, S - S_old[c], Fn, stick_old[c],
-                                   mu_s[c], mu_d[c], k_t, dt, v_s, v_t)
-    for j in range(N_DOF):
-        fc[j] = 0.0
-    if Fn.real > 0.0:
-        gL = g / L
-        ftL = ft * len0[c, seg]
-        # ∂g/∂y and ∂ξ/∂y for y = P, A, B (the chosen segment's ends)
-        for i in range(3):
-            if i == 0:
-                node = 0
-                dgx, dgz = -nx, -nz
-                dxx, dxz = tx / L, tz / L
-            elif i == 1:
-                node = ia
-                dgx, dgz = (1.0 - xi) * nx, (1.0 - xi) * nz
-                dxx = (-(1.0 - xi) * tx + gL * nx) / L
-                dxz = (-(1.0 - xi) * tz + gL * nz) / L
-            else:
-                node = ib
-                dgx, dgz = xi * nx, xi * nz
-                dxx = (-gL * nx - xi * tx) / L
-                dxz = (-gL * nz - xi * tz) / L
-            fx = -Fn * dgx + ftL * dxx
-            fz = -Fn * dgz + ftL * dxz
-            fc[3 * node] = fx
-            fc[3 * node + 1] = fz
-            fc[3 * node + 2] = -fx * oz[node] + fz * ox[node]
-    return g, xi, S, Fn, ft, stick, ramp, seg
+    return g, xi, arc0[c, seg] + xi * len0[c, seg], seg
 
 
 @kernel
@@ -149,9 +86,10 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
                     f_old, S_old, stick_old, mu_s, mu_d, model, k_t, v_s, v_t, dt, c_factor,
                     with_tangent):
     """All contacts: X0, offset0 (n, 4, 2), q, qdot (n, 12), arc0, len0 (n, 2) (see
-    ``node_to_segment``). Returns f (n, 12), the tangents K + c_factor·C and C (n_a, 12, 12)
-    of the n_a closed contacts ``active`` (n_a,) (none without ``with_tangent``), gap,
-    F_n, S, f_t, stick, ξ (n,)."""
+    ``node_to_segment``). Returns f (n, 12); the tangents K + c_factor·C and C
+    (n_a, 12, 12) of the n_a contacts ``active`` (n_a,) that penetrate (none without
+    ``with_tangent``; zero where the damping cancels the force); gap, F_n, S, f_t,
+    stick, ξ (n,). An open contact costs its real kinematics only (``_contact_gap``)."""
     n = q.shape[0]
     h = COMPLEX_STEP
     f = np.zeros((n, N_DOF))
@@ -163,6 +101,21 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
     xi_out = np.zeros(n)
     seg_of = np.zeros(n, dtype=np.int64)
     active = np.empty(n, dtype=np.int64)
+    rx = np.zeros(N_POINT)
+    rz = np.zeros(N_POINT)
+    n_a = 0
+    for c in range(n):                       # the real kinematics of all: gaps, the active set
+        g, xi, S, seg = _contact_gap(c, q, X0, offset0, side, arc0, len0, rx, rz)
+        gap[c] = g
+        S_out[c] = S
+        xi_out[c] = xi
+        seg_of[c] = seg
+        if g < 0.0:
+            active[n_a] = c
+            n_a += 1
+    m = n_a if with_tangent else 0
+    K = np.zeros((m, N_DOF, N_DOF))
+    C = np.zeros((m, N_DOF, N_DOF))
     qc = np.zeros(N_DOF, dtype=np.complex128)
     fc = np.zeros(N_DOF, dtype=np.complex128)
     px = np.zeros(N_POINT, dtype=np.complex128)
@@ -171,66 +124,125 @@ def _contact_kernel(X0, q, qdot, offset0, side, arc0, len0, k_n, expo, k_lin, c_
     oz = np.zeros(N_POINT, dtype=np.complex128)
     vx = np.zeros(N_POINT, dtype=np.complex128)
     vz = np.zeros(N_POINT, dtype=np.complex128)
-    cos_th = np.zeros((n, N_POINT))
-    sin_th = np.zeros((n, N_POINT))
-    n_a = 0
-    for c in range(n):                       # the real evaluation: forces and the active set
-        for i in range(N_POINT):
-            cos_th[c, i] = np.cos(q[c, 3 * i + 2])
-            sin_th[c, i] = np.sin(q[c, 3 * i + 2])
-        for j in range(N_DOF):
-            qc[j] = q[c, j]
-        g, xi, S, Fn, ft, stick, ramp, seg = _contact_force(
-            c, qc, qdot, cos_th[c], sin_th[c], X0, offset0, side, arc0, len0, -1, k_n, expo,
-            k_lin, c_damp, ramp_len, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, v_s, v_t,
-            dt, fc, px, pz, ox, oz, vx, vz)
-        for j in range(N_DOF):
-            f[c, j] = fc[j].real
-        gap[c] = g.real
-        Fn_out[c] = Fn.real
-        S_out[c] = S.real
-        ft_out[c] = ft.real
-        stick_out[c] = stick
-        xi_out[c] = xi.real
-        seg_of[c] = seg
-        if Fn.real > 0.0:
-            active[n_a] = c
-            n_a += 1
-    m = n_a if with_tangent else 0
-    K = np.zeros((m, N_DOF, N_DOF))
-    C = np.zeros((m, N_DOF, N_DOF))
+    cos_th = np.zeros(N_POINT)
+    sin_th = np.zeros(N_POINT)
     dg = np.zeros(N_DOF)
     dS = np.zeros(N_DOF)
-    for a in range(m):                       # tangents of the closed contacts only
+    for a in range(n_a):                     # forces and tangents of the penetrating ones
         c = active[a]
         seg = seg_of[c]
+        ia, ib = 1 + seg, 2 + seg
         skip = 9 if seg == 0 else 3          # the DOFs of the master node the segment leaves out
         c_eff, phi = 0.0, 0.0
+        for i in range(N_POINT):
+            cos_th[i] = np.cos(q[c, 3 * i + 2])
+            sin_th[i] = np.sin(q[c, 3 * i + 2])
+        for j in range(N_DOF):
+            dg[j] = 0.0
+            dS[j] = 0.0
         for p in range(N_DOF):
-            dg[p] = 0.0
-            dS[p] = 0.0
             if skip <= p < skip + 3:
                 continue
             for j in range(N_DOF):
                 qc[j] = q[c, j]
             qc[p] += 1j * h
-            g, xi, S, Fn, ft, stick, ramp, _ = _contact_force(
-                c, qc, qdot, cos_th[c], sin_th[c], X0, offset0, side, arc0, len0, seg, k_n, expo,
-                k_lin, c_damp, ramp_len, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, v_s,
-                v_t, dt, fc, px, pz, ox, oz, vx, vz)
+            for i in range(N_POINT):
+                # cos/sin of θ + i·h to first order (exact for a complex step)
+                dth = qc[3 * i + 2].imag
+                cs = cos_th[i] - 1j * dth * sin_th[i]
+                sn = sin_th[i] + 1j * dth * cos_th[i]
+                ox[i] = offset0[c, i, 0] * cs - offset0[c, i, 1] * sn
+                oz[i] = offset0[c, i, 0] * sn + offset0[c, i, 1] * cs
+                px[i] = X0[c, i, 0] + qc[3 * i] + ox[i]
+                pz[i] = X0[c, i, 1] + qc[3 * i + 1] + oz[i]
+            dx, dz = px[ib] - px[ia], pz[ib] - pz[ia]
+            L2 = dx * dx + dz * dz
+            Lr = np.sqrt(L2.real)
+            L = Lr + 1j * (L2.imag / (2.0 * Lr))            # sqrt to first order in the step
+            tx, tz = dx / L, dz / L
+            nx, nz = -side[c] * tz, side[c] * tx
+            apx, apz = px[ia] - px[0], pz[ia] - pz[0]          # A - P
+            g = apx * nx + apz * nz
+            xi = -(apx * tx + apz * tz) / L
+            # point velocities (rigid offsets rotate with their nodes)
+            for i in range(N_POINT):
+                w = qdot[c, 3 * i + 2]
+                vx[i] = qdot[c, 3 * i] - w * oz[i]
+                vz[i] = qdot[c, 3 * i + 1] + w * ox[i]
+            g_dot = ((vx[ia] - vx[0]) * nx + (vz[ia] - vz[0]) * nz
+                     - (apx * tx + apz * tz) * (nx * (vx[ib] - vx[ia]) + nz * (vz[ib] - vz[ia])) / L)
+            Fn = 0.0 * g
+            ramp = 0.0 * g
+            if g.real < 0.0:
+                gN = -g
+                pw = gN.real ** expo
+                Fn = k_n * (pw + 1j * (expo * pw / gN.real) * gN.imag) + k_lin * gN
+                x = gN / ramp_len
+                if x.real >= 1.0:
+                    ramp = 1.0 + 0.0 * g
+                else:
+                    ramp = x * x * (3.0 - 2.0 * x)
+                Fn = Fn - c_damp * ramp * g_dot
+                if Fn.real <= 0.0:
+                    Fn = 0.0 * g
+            S = arc0[c, seg] + xi * len0[c, seg]
+            ft = 0.0 * g
+            stick = True
+            if Fn.real > 0.0:
+                ft, stick = friction_force(model, f_old[c] + 0.0j, S - S_old[c], Fn, stick_old[c],
+                                           mu_s[c], mu_d[c], k_t, dt, v_s, v_t)
+            for j in range(N_DOF):
+                fc[j] = 0.0
+            if Fn.real > 0.0:
+                gL = g / L
+                ftL = ft * len0[c, seg]
+                # ∂g/∂y and ∂ξ/∂y for y = P, A, B (the chosen segment's ends)
+                for i in range(3):
+                    if i == 0:
+                        node = 0
+                        dgx, dgz = -nx, -nz
+                        dxx, dxz = tx / L, tz / L
+                    elif i == 1:
+                        node = ia
+                        dgx, dgz = (1.0 - xi) * nx, (1.0 - xi) * nz
+                        dxx = (-(1.0 - xi) * tx + gL * nx) / L
+                        dxz = (-(1.0 - xi) * tz + gL * nz) / L
+                    else:
+                        node = ib
+                        dgx, dgz = xi * nx, xi * nz
+                        dxx = (-gL * nx - xi * tx) / L
+                        dxz = (-gL * nz - xi * tz) / L
+                    fx = -Fn * dgx + ftL * dxx
+                    fz = -Fn * dgz + ftL * dxz
+                    fc[3 * node] = fx
+                    fc[3 * node + 1] = fz
+                    fc[3 * node + 2] = -fx * oz[node] + fz * ox[node]
+            if p == 0:                           # the real parts (the same in every direction)
+                for j in range(N_DOF):
+                    f[c, j] = fc[j].real
+                gap[c] = g.real                  # as the friction force was mapped with
+                S_out[c] = S.real
+                xi_out[c] = xi.real
+                Fn_out[c] = Fn.real
+                ft_out[c] = ft.real
+                stick_out[c] = stick
+            if not with_tangent or Fn.real <= 0.0:
+                break                            # residual only, or no force: no tangent
+            if p == 0:
+                c_eff = c_damp * ramp.real
+                # ∂f_t/∂F_n: zero in stick, f_t/F_n in slip (and for the ADAMS law)
+                if model != 0 or not stick:
+                    phi = ft.real / Fn.real
             for j in range(N_DOF):
                 K[a, j, p] = fc[j].imag / h
             dg[p] = g.imag / h
             dS[p] = S.imag / h
-            c_eff = c_damp * ramp.real
-            # ∂f_t/∂F_n: zero in stick, f_t/F_n in slip (and for the ADAMS law)
-            if model != 0 or not stick:
-                phi = ft.real / Fn.real
-        # C = ∂f/∂F_n ⊗ ∂F_n/∂q̇ with ∂F_n/∂q̇ = −c·ramp·∂g/∂q
-        for i in range(N_DOF):
-            for j in range(N_DOF):
-                C[a, i, j] = c_eff * (dg[i] - phi * dS[i]) * dg[j]
-                K[a, i, j] += c_factor * C[a, i, j]
+        if m > 0:
+            # C = ∂f/∂F_n ⊗ ∂F_n/∂q̇ with ∂F_n/∂q̇ = −c·ramp·∂g/∂q
+            for i in range(N_DOF):
+                for j in range(N_DOF):
+                    C[a, i, j] = c_eff * (dg[i] - phi * dS[i]) * dg[j]
+                    K[a, i, j] += c_factor * C[a, i, j]
     return f, K, C, active[:n_a], gap, Fn_out, S_out, ft_out, stick_out, xi_out
 
 

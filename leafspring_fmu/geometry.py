@@ -21,8 +21,9 @@ other, the taper's opening elsewhere, zero at a pad by construction); each slave
 is offset along its node's normal so that its gap to the straight master segment is g0
 in the free shape (the chord of a curved fibre would otherwise add its sagitta, up to
 0.2 mm, as clearance or penetration). Master: the element the slave lies over, with the
-neighbour it is nearer as a second candidate segment when it lies within a quarter
-element of a master node (``contact._contact_kernel`` picks the segment).
+neighbour it is nearer as a second candidate segment where the slip over the design's
+travel can bring it there (``slip_bound``; ``contact._contact_kernel`` picks the
+segment); beyond the window the segment is extended.
 """
 from __future__ import annotations
 
@@ -223,8 +224,19 @@ def build_mesh(design) -> Mesh:
         fibre_len0=fibre_len0, front_eye=int(tip_nodes[0, 0]), rear_eye=int(tip_nodes[0, 1]))
 
 
-NEAR_NODE = 0.25          # a slave within this fraction of an element of a master node also
-                          # gets the master segment beyond that node as a candidate
+SLOPE_SWING = 3.0         # Δθ(s) ≤ SLOPE_SWING·travel·s/a²: a cantilever's slope change at s
+                          # for a tip travel (3 for a uniform beam, 2 for uniform strength)
+
+
+def slip_bound(design, d, thickness_pair):
+    """The largest slip (m) between neighbouring leaves at horizontal distances d (m) over
+    the whole travel (rebound to jounce limit): the fibres lie (t_{k−1} + t_k)/2 =
+    ``thickness_pair`` apart and turn by Δθ(s) ≤ SLOPE_SWING·travel·s/a² (s = d − c/2,
+    a = the main leaf's half length beyond the clamp)."""
+    c2 = design.geometry.clamp_length / 2.0
+    a = min(design.leaves[0].length(side) for side in (1, -1)) - c2
+    travel = design.jounce_limit + design.rebound_limit
+    return thickness_pair * SLOPE_SWING * travel * np.clip(d - c2, 0.0, None) / a**2
 
 
 def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_offset0, fibre_len0,
@@ -259,8 +271,11 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
                     - 0.5 * (upper.thickness(d_up) + lower.thickness(d_of[nodes])))
             pad = nodes == nodes[-1]
             gap0[pad] = 0.0                                            # the pad fills the gap
-            lo = np.where((xi_j < NEAR_NODE) & (j > 0), j - 1, j)
-            hi = np.where((xi_j > 1.0 - NEAR_NODE) & (j < len(elems) - 1), j + 1, lo + (lo < j))
+            # a second candidate segment where the travel's slip reaches the next one
+            reach = slip_bound(design, d_of[nodes], 0.5 * (thickness[nodes] + upper.thickness(d_up)))
+            length = np.sqrt(seg_len2[j])
+            lo = np.where((xi_j * length < reach) & (j > 0), j - 1, j)
+            hi = np.where(((1.0 - xi_j) * length < reach) & (j < len(elems) - 1), j + 1, lo + (lo < j))
             window = np.column_stack([elems[lo], elems[hi]])
             out["slave"].extend(nodes)
             out["offset"].extend((0.5 * thickness[nodes] + g_disc - gap0)[:, None] * normal0[nodes])

@@ -150,7 +150,9 @@ class BeamStructure(CompiledStructure):
         out["lower"] = m.contact_master_leaf + 2
         out["x"] = m.X0[m.contact_slave, 0]
         out["gap"] = ev["contact"].gap
-        return out
+        rows = np.empty_like(out)
+        rows[m.contact_row] = out                 # along each half-leaf, clamp to tip
+        return rows
 
     # ------------------------------------------------------------------ results
     @property

@@ -57,6 +57,7 @@ class Mesh:
     half_elems: tuple         # per (leaf, side): element indices from clamp to tip
     # contacts: slave point = a lower leaf's top fibre (pad top at its tip) at a node,
     # master = up to two segments of the upper leaf's bottom fibre (module docstring)
+    contact_row: np.ndarray       # (n_c,) the contact's row in ``leaf_gaps`` (along each half-leaf)
     contact_slave: np.ndarray     # (n_c,) slave node
     contact_offset0: np.ndarray   # (n_c, 2) slave point offset from its node, free shape
     contact_nodes: np.ndarray     # (n_c, 4) slave, master a, b, c (c = b: one segment)
@@ -292,7 +293,12 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
             short = lower.length(side) - abs(X0[nodes[-1], 0])
             out["outside"].extend(np.where(pad, (xi_j - 1.0) * np.sqrt(seg_len2[j]) + short, -np.inf))
     arr = {key: np.array(value) for key, value in out.items()}
-    return dict(contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"].reshape(-1, 2),
+    arr["pad"] = arr["pad"].astype(bool)                              # (empty: one leaf)
+    # the tip pads first (the contacts of the taper design, numbered as before the contacts
+    # along the overlap), then the rest; ``contact_row`` keeps the order along the leaves
+    order = np.concatenate([np.flatnonzero(arr["pad"]), np.flatnonzero(~arr["pad"])]).astype(int)
+    arr = {key: value[order] for key, value in arr.items()}
+    return dict(contact_row=order,contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"].reshape(-1, 2),
                 contact_nodes=arr["nodes"].astype(int).reshape(-1, 4),
                 contact_elems=arr["elems"].astype(int).reshape(-1, 2),
                 contact_master_leaf=arr["master"].astype(int), contact_side=arr["side"].astype(int),

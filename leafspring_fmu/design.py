@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from .errors import DesignError
+from .geometry import free_shape_problems
 from .limits import (CONTACT_EXPONENT_RANGE, FRICTION_PARAMETERS, MU_RANGE, WINDUP_LIMIT_DEG,
                      friction_order_problems)
 
@@ -403,10 +404,15 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
 
     if p:
         raise DesignError(p)
-    return Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
-                  material=material, geometry=geometry, mounting=mounting, contact=contact,
-                  friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
-                  rebound_limit=rebound, windup_limit=windup, gauges=tuple(gauges), source=source)
+    design = Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
+                    material=material, geometry=geometry, mounting=mounting, contact=contact,
+                    friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
+                    rebound_limit=rebound, windup_limit=windup, gauges=tuple(gauges),
+                    source=source)
+    p += free_shape_problems(design)            # leaves that overlap, pads off the leaf above
+    if p:
+        raise DesignError(p)
+    return design
 
 
 def builtin_designs() -> list[str]:

@@ -98,11 +98,13 @@ def test_dynamic_rate_falls_as_amplitude_grows():
 
 def test_slow_dynamic_cycle_matches_quasi_static_loop():
     """Elastic-slip friction is rate independent: a 0.05 Hz cycle (inertia on) encloses
-    the same area as the quasi-static loop within 5 %."""
+    the same area as the quasi-static loop within 5 %. Both converged: the dynamic one
+    sub-stepped (the stick-slip events resolved, docs/time_step.md), the quasi-static one
+    at 0.02 mm increments (46.7, 48.4, 49.8, 49.7 J at 0.25, 0.05, 0.02, 0.01 mm)."""
     amp = 9e-3
     qs = LeafSpring("taper-4leaf")
     qs.quasi_static([PRELOAD], increment=1e-3)
-    z_q, F_q = loop(qs, amp, 0.25e-3)
+    z_q, F_q = loop(qs, amp, 0.02e-3)
     dyn = LeafSpring("taper-4leaf")
     dyn.quasi_static([PRELOAD], increment=1e-3)
     period, dt = 20.0, 10e-3

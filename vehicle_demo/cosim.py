@@ -40,6 +40,13 @@ class CosimError(RuntimeError):
 
 # --------------------------------------------------------------------- one FMU instance
 
+# Every communication step whole (no internal sub-steps): the vehicle runs keep their
+# cost (a sub-stepped FMU step costs ~9x, docs/time_step.md) at the whole step's error of
+# the peak stress (-1.8 ... +2.6 % at 1 ms on the rig cases; forces and ride comfort are
+# not affected at the printed precision). A case's own ``parameters`` override it.
+VEHICLE_FMU_PARAMETERS = {"substeps.max": 1}
+
+
 class SpringFMU:
     """One leaf-spring FMU instance (fmpy ``FMU2Slave``) with named SI outputs.
 
@@ -78,7 +85,8 @@ class SpringFMU:
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
-        self._set_parameters(parameters or {})
+        defaults = {k: v for k, v in VEHICLE_FMU_PARAMETERS.items() if k in self.vars}
+        self._set_parameters({**defaults, **(parameters or {})})
         self.retries = 0
         self.z = 0.0
 

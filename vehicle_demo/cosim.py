@@ -41,9 +41,10 @@ class CosimError(RuntimeError):
 # --------------------------------------------------------------------- one FMU instance
 
 # Every communication step whole (no internal sub-steps): the vehicle runs keep their
-# cost (a sub-stepped FMU step costs ~9x, docs/time_step.md) at the whole step's error of
-# the peak stress (-1.8 ... +2.6 % at 1 ms on the rig cases; forces and ride comfort are
-# not affected at the printed precision). A case's own ``parameters`` override it.
+# cost at the whole step's error (docs/time_step.md). Measured on the half truck, class C
+# road, 60 km/h, 6 s, against substeps.max = 64 (15.9 sub-steps per step, 2.0x the wall
+# time): seat a_w 1.220 vs 1.209 m/s² (+0.9 %), peak spring force −0.7 / −0.9 %, peak
+# stress +1.9 / +1.1 % (front / rear). A case's own ``parameters`` override it.
 VEHICLE_FMU_PARAMETERS = {"substeps.max": 1}
 
 

@@ -155,8 +155,10 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
     assert (float(v["z"].min), float(v["z"].max)) == (-0.060, 0.180)
     # no windup_limit_deg in taper-4leaf.toml: the documented default, 6 deg
     assert float(v["theta"].max) == -float(v["theta"].min) == pytest.approx(np.radians(6.0), rel=1e-15)
-    # the inputs added after the first release come last: the older value references stay
-    assert [x.name for x in md.modelVariables][-3:] == ["vx", "theta", "vtheta"]
+    # the variables added after the first release come last: the older value references stay
+    added = ["vx", "theta", "vtheta", "energy.input", "energy.kinetic", "energy.strain",
+             "energy.damping", "energy.numerical", "substeps", "substeps.tolerance", "substeps.max"]
+    assert [x.name for x in md.modelVariables][-len(added):] == added
     assert (int(v["stress.max_leaf"].min), int(v["stress.max_leaf"].max)) == (1, 4)
     # design file: interleaf 0.25 / 0.15, shackle 0.4 / 0.3, contact 1.0e5 N/mm^2 -> 1e11 N/m^2
     starts = {n: float(v[n].start) for n in ("friction.interleaf.static", "friction.interleaf.dynamic",

@@ -46,7 +46,7 @@ from typing import Optional
 
 import numpy as np
 
-from .cosim import CosimError, SpringFMU, _structured, _write_structured, static_deflection
+from .cosim import CosimError, SpringFMU, _structured, static_deflection, write_run_csv
 from .vehicles import Vehicle, half_truck
 
 # Longitudinal geometry of the default truck (ASSUMPTIONS, laden 18 t two-axle truck):
@@ -175,12 +175,8 @@ class BrakeResult:
     tangents: dict = field(default_factory=dict)
 
     def to_csv(self, directory, stem: str) -> list[Path]:
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        paths = [_write_structured(directory / f"{stem}_vehicle.csv", self.vehicle, {})]
-        for axle, arr in self.springs.items():
-            paths.append(_write_structured(directory / f"{stem}_spring_{axle}.csv", arr, self.units))
-        return paths
+        """``{stem}_vehicle.csv`` and ``{stem}_spring_{axle}.csv``, units in the headers."""
+        return write_run_csv(directory, stem, self.vehicle, self.springs, self.units)
 
 
 def simulate_longitudinal(fmu_paths: dict, a_target: float, mode: str = "brake",

@@ -260,16 +260,22 @@ class CosimResult:
 
     def to_csv(self, directory, stem: str = "ride") -> list[Path]:
         """``{stem}_vehicle.csv`` and ``{stem}_spring_{axle}.csv``, units in the headers."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        paths = [_write_structured(directory / f"{stem}_vehicle.csv", self.vehicle, {})]
-        for axle, arr in self.springs.items():
-            paths.append(_write_structured(directory / f"{stem}_spring_{axle}.csv", arr, self.units))
-        return paths
+        return write_run_csv(directory, stem, self.vehicle, self.springs, self.units)
 
 
 _UNIT_SUFFIX = {"m": "_m", "m/s": "_m_s", "N": "_N", "N.m": "_Nm", "Pa": "_Pa", "J": "_J",
                 "N/m": "_N_per_m", "-": ""}     # "-": dimensionless (a leaf number)
+
+
+def write_run_csv(directory, stem: str, vehicle: np.ndarray, springs: dict, units: dict) -> list[Path]:
+    """A run's ``{stem}_vehicle.csv`` and ``{stem}_spring_{axle}.csv`` (structured arrays,
+    the springs' ``units`` in the headers) in ``directory``; the paths."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = [_write_structured(directory / f"{stem}_vehicle.csv", vehicle, {})]
+    for axle, arr in springs.items():
+        paths.append(_write_structured(directory / f"{stem}_spring_{axle}.csv", arr, units))
+    return paths
 
 
 def _write_structured(path: Path, arr: np.ndarray, units: dict) -> Path:

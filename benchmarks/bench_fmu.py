@@ -1,9 +1,12 @@
 """Per-step cost of the FMU in an fmpy FMU2Slave loop at 1 ms vs the direct Python API,
-in the same run; prints JSON.
+in the same run, for each seat motion of ``--cases`` (sine about the 50.03 mm preload
+from rest at the bottom of the stroke, the default sub-stepping); prints JSON.
 
     python benchmarks/bench_fmu.py [--design taper-4leaf] [--steps 400] [--repeat 8]
+                                   [--cases 3:9,5:3]
 
-Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared).
+Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared);
+``substeps_mean`` is the mean sub-steps per step of the API run.
 
 - ``api_step_us``: ``LeafSpring.step`` and reading its outputs, same z(t).
 - ``fmu_step_us``: fmi2SetReal(z, vz) + fmi2DoStep + fmi2GetReal(all outputs) through
@@ -14,7 +17,8 @@ Each cost is the fastest of ``repeat`` runs in alternating order (the machine is
   model computes when first read, such as ``stiffness``, fall outside it).
 - ``fmu_layer_us``: the same FMU loop with the model's step replaced by a stub that
   returns its last outputs: what the FMI layer (C++, pythonfmu, facade) costs per step.
-Issue 3's target: ``fmu_layer_us`` < 10 % of ``api_step_us`` and ``fmu_step_us`` <= 200 µs.
+Targets: ``fmu_layer_us`` < 10 % of ``api_step_us`` (issue 3), ``fmu_step_us`` <= 100 µs
+(issue 16).
 """
 from __future__ import annotations
 
@@ -39,15 +43,16 @@ OUTPUT_KEYS = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", 
                "shackle_travel", "stress_max", "stress_max_leaf", "stress_max_position",
                "stress_leaf", "gauge", "energy_dissipated", "stiffness")
 BUNDLE = bundle_name(Path(leafspring_fmu.__file__).parent)   # the FMU's copy of the package
-Z0, AMPLITUDE, FREQUENCY = 0.03, 3e-3, 5.0     # m, m, Hz: around a static preload
+Z0 = 50.03e-3                  # m: the static preload the seat moves about
 
 
-def seat_motion(n):
-    """z (m) at the n + 1 communication points: from rest at the bottom of the stroke, as
-    a rig starts (a sine from its zero crossing starts with an impact that rings the
-    contact modes for a few hundred steps)."""
+def seat_motion(n, frequency=5.0, amplitude=3e-3):
+    """z (m) at the n + 1 communication points of a sine of ``frequency`` (Hz) and
+    ``amplitude`` (m) about Z0: from rest at the bottom of the stroke, as a rig starts (a
+    sine from its zero crossing starts with an impact that rings the contact modes for a
+    few hundred steps)."""
     t = np.arange(n + 1) * H
-    return Z0 - AMPLITUDE * np.cos(2 * np.pi * FREQUENCY * t)
+    return Z0 - amplitude * np.cos(2 * np.pi * frequency * t)
 
 
 def time_api(design, z):
@@ -56,10 +61,12 @@ def time_api(design, z):
     spring = LeafSpring(design)
     spring.quasi_static([0.0, z[0]])
     start = time.perf_counter()
+    substeps = 0
     for zk in z[1:]:
         out = spring.step(H, zk, stiffness=True)
         [out[key] for key in OUTPUT_KEYS]
-    return (time.perf_counter() - start) / (len(z) - 1)
+        substeps += out["substeps"]
+    return (time.perf_counter() - start) / (len(z) - 1), substeps / (len(z) - 1)
 
 
 def time_fmu(path, z, replace_advance=None):
@@ -126,31 +133,38 @@ def main(argv=None):
     parser.add_argument("--design", default="taper-4leaf")
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--repeat", type=int, default=8)
+    parser.add_argument("--cases", default="3:9,5:3",
+                        help="seat motions as frequency_Hz:amplitude_mm, comma-separated")
     args = parser.parse_args(argv)
-    z = seat_motion(args.steps)
+    cases = [tuple(float(v) for v in case.split(":")) for case in args.cases.split(",")]
+    result = {"design": args.design, "steps": args.steps, "repeat": args.repeat, "step_s": H,
+              "preload_mm": Z0 * 1e3, "cases": []}
     with tempfile.TemporaryDirectory() as tmp:
         path = build_fmu(args.design, Path(tmp) / "bench.fmu")
-        time_api(args.design, z[:3])               # compile the model's kernels first
-        api, fmu, layer = [], [], []
-        for rep in range(args.repeat):              # alternate the order, keep the fastest
-            if rep % 2:
-                fmu.append(time_fmu_model(path, z))
-            api.append(time_api(args.design, z))
-            if not rep % 2:
-                fmu.append(time_fmu_model(path, z))
-            layer.append(time_layer(path, seat_motion(max(args.steps, 2000))))
-    api, (fmu, fmu_model), layer = min(api), min(fmu), min(layer)
-    result = {
-        "design": args.design, "steps": args.steps, "repeat": args.repeat, "step_s": H,
-        "api_step_us": round(api * 1e6, 1),
-        "fmu_step_us": round(fmu * 1e6, 1),
-        "fmu_model_step_us": round(fmu_model * 1e6, 1),
-        "fmu_layer_us": round(layer * 1e6, 1),
-        "layer_fraction_of_api": round(layer / api, 4),
-        "target_layer_below_10_percent": layer < 0.1 * api,
-        "target_fmu_step_below_200_us": fmu <= 200e-6,
-        "reference_loop_ms": round(reference_ms(), 2),     # bench_model's: 5.5 in a fast phase
-    }
+        time_api(args.design, seat_motion(3))           # compile the model's kernels first
+        layer = min(time_layer(path, seat_motion(max(args.steps, 2000)))
+                    for _ in range(args.repeat))
+        for frequency, amplitude_mm in cases:
+            z = seat_motion(args.steps, frequency, amplitude_mm * 1e-3)
+            api, fmu = [], []
+            for rep in range(args.repeat):              # alternate the order, keep the fastest
+                if rep % 2:
+                    fmu.append(time_fmu_model(path, z))
+                api.append(time_api(args.design, z))
+                if not rep % 2:
+                    fmu.append(time_fmu_model(path, z))
+            (api, substeps), (fmu, fmu_model) = min(api), min(fmu)
+            result["cases"].append({
+                "frequency_Hz": frequency, "amplitude_mm": amplitude_mm,
+                "substeps_mean": round(substeps, 2),
+                "api_step_us": round(api * 1e6, 1),
+                "fmu_step_us": round(fmu * 1e6, 1),
+                "fmu_model_step_us": round(fmu_model * 1e6, 1),
+                "layer_fraction_of_api": round(layer / api, 4),
+                "target_layer_below_10_percent": layer < 0.1 * api,
+                "target_fmu_step_below_100_us": fmu <= 100e-6})
+    result["fmu_layer_us"] = round(layer * 1e6, 1)
+    result["reference_loop_ms"] = round(reference_ms(), 2)     # bench_model's: 5.5 in a fast phase
     print(json.dumps(result, indent=2))
 
 

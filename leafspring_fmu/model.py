@@ -89,7 +89,8 @@ class Outputs(Mapping):
 
 _STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
                        "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "pins", "dudz",
-                       "outputs", "work", "contact_gap", "contact_damping_f", "strain_rates")
+                       "outputs", "work", "contact_gap", "contact_damping_f", "strain_rates",
+                       "substeps_next")
                        # the State fields that are an array or a number as they are
 
 
@@ -416,47 +417,56 @@ class LeafSpring:
     def _advance(self, state, h, z_end, x_end, quasi_static, with_stiffness=False,
                  rot_end=0.0):
         """The step of the back end from ``state`` (rot_end: the seat rotation,
-        counter-clockwise, = −θ), taken again in the sub-steps it wants (``substeps.py``:
-        a stick–slip or open–close transition in it, or a local error above the
-        tolerance); the new State, its ``substeps`` output the sub-steps taken.
-        ``state`` is never changed."""
-        new, wanted, taken = self._trial(state, h, z_end, x_end, quasi_static, 0, with_stiffness,
-                                         rot_end)
-        if wanted > 1:
+        counter-clockwise, = −θ) in the sub-steps it wants (``substeps.py``: the compiled
+        step takes them, starting with those the step before wanted); the new State, its
+        ``substeps`` output the sub-steps taken. A step that does not converge is taken
+        here in the sub-steps it failed in, each cut in halves where it does not converge
+        (``_trial``). ``state`` is never changed."""
+        try:
+            return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness,
+                                       rot_end, (state.substeps_next,
+                                                 self.integrator.step_control.max_substeps))
+        except (NotConverged, ZeroDivisionError, FloatingPointError) as exc:
+            m = getattr(exc, "substeps", 1)
+        if m == 1:
+            new, taken = self._halves(state, h, z_end, x_end, quasi_static, 0, with_stiffness,
+                                      rot_end)
+        else:
             z0, x0 = self._z_of(state), float(state.u[self.dofs.seat_x])
             r0 = float(state.u[self.dofs.seat_theta])
             new, taken = state, 0
-            for i in range(1, wanted + 1):
-                new, _, cuts = self._trial(new, h / wanted, z0 + (z_end - z0) * i / wanted,
-                                           x0 + (x_end - x0) * i / wanted, quasi_static, 1,
-                                           with_stiffness and i == wanted,
-                                           r0 + (rot_end - r0) * i / wanted)
+            for i in range(1, m + 1):
+                new, cuts = self._trial(new, h / m, z0 + (z_end - z0) * i / m,
+                                        x0 + (x_end - x0) * i / m, quasi_static, 1,
+                                        with_stiffness and i == m, r0 + (rot_end - r0) * i / m)
                 taken += cuts
-        if taken > 1:
-            new.outputs[B_SUBSTEPS] = taken
+        new.outputs[B_SUBSTEPS] = taken
+        new.substeps_next = 1  # TEMP
         return new
 
     def _trial(self, state, h, z_end, x_end, quasi_static, depth, with_stiffness=False,
                rot_end=0.0):
-        """The trial step of the back end from ``state``; a step that does not converge
-        is cut in two halves, down to h / 2**MAX_CUTS. Returns (the new State, the
-        sub-steps the step wants, the steps taken)."""
+        """The step from ``state`` taken whole (no sub-steps), cut in halves if it does not
+        converge, down to h / 2**MAX_CUTS. Returns (the new State, the steps taken)."""
         try:
-            new, wanted = self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness,
-                                              rot_end)
-            return new, wanted, 1
+            return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness,
+                                       rot_end), 1
         except (NotConverged, ZeroDivisionError, FloatingPointError) as exc:
             if depth >= MAX_CUTS:
                 raise ConvergenceError(
                     f"step not converged at t = {state.t:.6g} s, z = {self._z_of(state):.6g} m -> "
                     f"{z_end:.6g} m after cutting the step to {h:.3g} s: {exc}") from None
+        return self._halves(state, h, z_end, x_end, quasi_static, depth, with_stiffness, rot_end)
+
+    def _halves(self, state, h, z_end, x_end, quasi_static, depth, with_stiffness, rot_end):
+        """The step from ``state`` as two halves (``_trial`` each, at depth + 1)."""
         z0, x0 = self._z_of(state), float(state.u[self.dofs.seat_x])
         zm, xm = 0.5 * (z0 + z_end), 0.5 * (x0 + x_end)
         rm = 0.5 * (float(state.u[self.dofs.seat_theta]) + rot_end)
-        mid, _, first = self._trial(state, 0.5 * h, zm, xm, quasi_static, depth + 1, rot_end=rm)
-        new, _, second = self._trial(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1,
-                                     with_stiffness, rot_end)
-        return new, 1, first + second
+        mid, first = self._trial(state, 0.5 * h, zm, xm, quasi_static, depth + 1, rot_end=rm)
+        new, second = self._trial(mid, 0.5 * h, z_end, x_end, quasi_static, depth + 1,
+                                  with_stiffness, rot_end)
+        return new, first + second
 
     def _z_of(self, state) -> float:
         return float(state.u[self.dofs.seat_z])

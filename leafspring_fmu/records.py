@@ -121,8 +121,6 @@ class System(NamedTuple):
     kl: int
     ku: int
     n_known: int
-    cand_lo: np.ndarray       # (n_c,) master elements a contact may move within
-    cand_hi: np.ndarray
     reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
     clamp: Clamp              # the clamp nodes and the seat they follow
     bushings: Bushings        # the eye bushings (no elements: rigid pins)
@@ -193,7 +191,10 @@ class StepResult(NamedTuple):
     elem: np.ndarray          # old one's arrays where they did not change)
     slider: np.ndarray
     stiffness: float          # static dFz/dz (N/m), NaN unless asked for
-    substeps: int             # sub-steps the step wants (``substeps.substeps_wanted``; 1: none)
+    substeps: int             # sub-steps taken (those of the failed attempt if it failed)
+    wanted: int               # sub-steps the step's own estimate wants (``substeps_wanted``)
+    before: tuple             # the History the last sub-step started from (static tangent)
+    h_last: float             # s: the size of the last sub-step
 
 
 class BeamOutputs(NamedTuple):

@@ -41,8 +41,10 @@ from .substeps import local_error, substeps_wanted, transitions
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
 # the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
- C_ENERGY, C_WORK, C_GAP, C_DAMPING_F, C_RATES) = range(15)
+ C_ENERGY, C_WORK, C_GAP, C_DAMPING_F, C_RATES, C_SUBSTEPS_NEXT) = range(16)
 WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see assembly.TANGENT)
+PREDICT = False
+SUBSTEPS_ANY = np.int64(1 << 30)  # ``advance``'s substeps_most: the control's max_substeps
 
 
 class CarriedLayout:
@@ -52,13 +54,14 @@ class CarriedLayout:
     results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``), the
     cumulative work terms (``energy.N_WORK``: input, damping, numerical), the contacts'
     gaps and damping forces (n_c,) (``energy.strain_energy``), the leaves' strain rates
-    (``local_shape``, ``energy.strain_rates``). ``offsets`` (16,) int: the start of each
-    part and the total length, for the kernels."""
+    (``local_shape``, ``energy.strain_rates``), the sub-steps the next dynamic step starts
+    with (1,) (``advance``). ``offsets`` (17,) int: the start of each part and the total
+    length, for the kernels."""
 
     def __init__(self, n_all: int, n: int, n_c: int, n_out: int, local_shape: tuple):
         rows, cols = local_shape
         sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1, N_WORK,
-                 n_c, n_c, rows * cols)
+                 n_c, n_c, rows * cols, 1)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         self._local_shape = (rows, cols)
@@ -69,11 +72,12 @@ class CarriedLayout:
 
     def views(self, carried: np.ndarray) -> list:
         """The parts of ``carried`` (views, in the order above; ``local`` as
-        ``local_shape``, ``energy`` as a float)."""
+        ``local_shape``, ``energy`` as a float, the next sub-steps as an int)."""
         parts = [carried[s] for s in self._slices]
         parts[C_LOCAL] = parts[C_LOCAL].reshape(self._local_shape)
         parts[C_RATES] = parts[C_RATES].reshape(self._local_shape)
         parts[C_ENERGY] = float(parts[C_ENERGY][0])
+        parts[C_SUBSTEPS_NEXT] = int(parts[C_SUBSTEPS_NEXT][0])
         return parts
 
 
@@ -260,20 +264,15 @@ def write_outputs(ev, u, energy, spec, out):
 
 
 @kernel
-def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
+def commit_history(ev, history, law, k_t):
     """Friction history after a converged step from the evaluation ``ev`` there and the
     ``history`` the step started from (``records.History``), with the friction law
     ``law`` (``friction.MODEL_CODES``) of stick stiffness k_t. Returns the new History and
-    the friction work of the step (J). A contact that slid off its master segment moves
-    to the neighbour (within cand_lo..cand_hi); without a slider (shackle) its entries
-    are zero and it commits nothing."""
+    the friction work of the step (J). The contacts keep their master segments (each
+    contact's kernel picks within its window, ``beam_structure``); without a slider
+    (shackle) its entries are zero and it commits nothing."""
     f, stick_new, S_new, work = friction_commit(law, k_t, history.f, history.S, ev.F_n, ev.f_t,
                                                 ev.stick, ev.S)
-    elem_old, xi = history.elem, ev.xi
-    elem = elem_old.copy()
-    for c in range(elem.shape[0]):
-        move = -1 if xi[c] < 0.0 else (1 if xi[c] > 1.0 else 0)
-        elem[c] = min(max(elem_old[c] + move, cand_lo[c]), cand_hi[c])
     slider_old = history.slider
     sf, sstick, sS, sw = friction_commit(
         law, k_t, slider_old[0:1], slider_old[1:2], np.array([ev.slider_N]),
@@ -282,36 +281,22 @@ def commit_history(ev, history, law, k_t, cand_lo, cand_hi):
                                          ev.pin_f_t, ev.pin_stick, ev.pin_S)   # shackle pins
     slider = np.array([sf[0], sS[0], 1.0 if sstick[0] else 0.0, pf[0], pf[1], pS[0], pS[1],
                        1.0 if pstick[0] else 0.0, 1.0 if pstick[1] else 0.0])
-    return History(f, S_new, stick_new, elem, slider), work + sw + pw
+    return History(f, S_new, stick_new, history.elem, slider), work + sw + pw
 
 
-@kernel
-def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, lu, piv,
-            have_lu, constants, f, S, stick, elem, slider, layout, with_stiffness, local0, work0,
-            gap0, damping_f0, rates0):
-    """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
-    seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
-    counter-clockwise in x–z: the model's sign, = −pitch): predictor, modified Newton
-    (``solver.newton_solve``, with the kept factors lu/piv if ``have_lu``), friction
-    commit, outputs.
-
-    constants (``StepConstants``): the ``records.System``, the output spec
-    (``records.BeamOutputs`` or ``ModalOutputs``) and the ``records.Control``; the
-    committed friction history f, S, stick, elem (n_c,), slider [f, S, stick]; layout:
-    the ``CarriedLayout.offsets``; local0 the leaves' local results at the start (flat),
-    work0 the cumulative work terms, gap0 and damping_f0 (n_c,) the contacts' gaps and
-    damping forces there, rates0 the leaves' strain rates (flat) (``energy``). Plain arrays, not records, come in from Python: numba
-    types a named tuple from Python field by field (tens of µs per step), an array in
-    its fast path; inside, everything is a record. Returns a ``records.StepResult``: the
-    carried vector (u, v, a, the new f0, du/dz, contact f and S, outputs, local results,
-    energy, work terms, gaps, damping forces) is only meaningful if the step converged;
-    the new history holds the old one's arrays where they did not change; the static
-    stiffness (``static_stiffness``) is NaN unless ``with_stiffness``; ``substeps`` the
-    sub-steps it wants (``substeps.substeps_wanted``; 1 for a quasi-static step)."""
+@inlined
+def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, jacobian,
+              constants, history, layout, local0, work0, gap0, damping_f0, rates0):
+    """One step of size h (s), whole, from (u0, v0, a0) (n_all,) while the seat ramps to
+    z_end, x_end (if prescribed) and rot_end: predictor, modified Newton
+    (``solver.newton_solve``), friction commit, outputs, energy balance (arguments as
+    ``advance``; jacobian: the ``records.Jacobian`` to start from, history the
+    ``records.History``). Inlined into ``advance`` (its only caller). Returns (status,
+    iterations, norm, scale, carried vector, Jacobian, new History, the local error
+    estimate (m, ``substeps.local_error``; 0 quasi-statically), whether a contact or the
+    slider changed between stick and slip or open and closed (``substeps.transitions``))."""
     start = Motion(u0, v0, a0)
-    history = History(f, S, stick, elem, slider)
     control = constants.static if quasi_static else constants.dynamic
-    jacobian = Jacobian(lu, piv, have_lu)
     system, spec = constants.system, constants.spec
     n = system.n
     idx = spec.support
@@ -337,8 +322,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     status, its, ev, jac, norm, scale = newton_solve(
         Motion(u, v, a), start, f0, h, quasi_static, control, jacobian, system, history)
     if status != CONVERGED:
-        return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have, stick,
-                          elem, slider, np.nan, 1)
+        return status, its, norm, scale, carried, jac, history, 0.0, False
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
@@ -349,8 +333,7 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
             dudz[i] = (u[i] - u0[i]) / dz          # secant predictor of the next step
     else:
         copy_into(dudz, dudz0)
-    new, work = commit_history(ev, history, system.friction_code, system.law.stick_stiffness,
-                               system.cand_lo, system.cand_hi)
+    new, work = commit_history(ev, history, system.friction_code, system.law.stick_stiffness)
     copy_into(carried_part(carried, layout, C_CONTACT_F), new.f)
     copy_into(carried_part(carried, layout, C_CONTACT_S), new.S)
     copy_into(carried_part(carried, layout, C_LOCAL), ev.local.ravel())
@@ -377,15 +360,96 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     copy_into(carried_part(carried, layout, C_DAMPING_F), F_d)
     balance_outputs(out, work_terms, 0.0 if quasi_static else kinetic_energy(control.mass, v, n),
                     V, 1.0)
-    wanted = 1
-    if not quasi_static and control.max_substeps > 1:
-        wanted = substeps_wanted(transitions(stick, new.stick, gap0, ev.gap, slider[2], new.slider[2]),
-                                 local_error(a0, a, h, control.beta, n), control.substep_tolerance,
-                                 control.event_substeps, control.max_substeps)
-    stiffness = static_stiffness(u, h, system, history, iz) if with_stiffness else np.nan
-    return StepResult(status, its, norm, scale, carried, jac.lu, jac.piv, jac.have,
-                      unchanged_or(stick, new.stick), unchanged_or(elem, new.elem),
-                      unchanged_or(slider, new.slider), stiffness, wanted)
+    error, event = 0.0, False
+    if not quasi_static:
+        error = local_error(a0, a, h, control.beta, n)
+        event = transitions(history.stick, new.stick, gap0, ev.gap, history.slider[2],
+                            new.slider[2])
+    return status, its, norm, scale, carried, jac, new, error, event
+
+
+@kernel
+def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, lu, piv,
+            have_lu, h_lu, constants, f, S, stick, elem, slider, layout, with_stiffness, local0,
+            work0, gap0, damping_f0, rates0, substeps_first, substeps_most):
+    """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
+    seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
+    counter-clockwise in x–z: the model's sign, = −pitch), in m equal sub-steps
+    (``take_step`` each, the seat ramping linearly across them; ``substeps.py``):
+    m = substeps_first first; when the step's own estimate (``substeps.substeps_wanted``
+    of its sub-steps) asks for more, it is taken once more from its start in that many,
+    at most min(substeps_most, the control's max_substeps). Quasi-static steps: one.
+
+    lu/piv: the kept factorised Jacobian, valid if ``have_lu``, for steps of size h_lu
+    (s; any size quasi-statically); constants (``StepConstants``): the
+    ``records.System``, the output spec (``records.BeamOutputs`` or ``ModalOutputs``) and
+    the ``records.Control``; the committed friction history f, S, stick, elem (n_c,),
+    slider [f, S, stick, pins …]; layout: the ``CarriedLayout.offsets``; local0 the
+    leaves' local results at the start (flat), work0 the cumulative work terms, gap0 and
+    damping_f0 (n_c,) the contacts' gaps and damping forces there, rates0 the leaves'
+    strain rates (flat) (``energy``). Plain arrays, not records, come in from Python:
+    numba types a named tuple from Python field by field (tens of µs per step), an array
+    in its fast path; inside, everything is a record. Returns a ``records.StepResult``:
+    the carried vector (u, v, a, the new f0, du/dz, contact f and S, outputs with the
+    sub-steps taken, local results, energy, work terms, gaps, damping forces) is only
+    meaningful if the step converged; the new history holds the old one's arrays where
+    they did not change; the static stiffness (``static_stiffness``, at the end of the
+    last sub-step) is NaN unless ``with_stiffness``."""
+    history = History(f, S, stick, elem, slider)
+    control = constants.static if quasi_static else constants.dynamic
+    system, spec = constants.system, constants.spec
+    idx = spec.support
+    iz, ix, ir = idx[SEAT_Z], idx[SEAT_X], system.clamp.seat[2]
+    most = 1 if quasi_static else max(1, min(substeps_most, control.max_substeps))
+    m = max(1, min(substeps_first, most))
+    z0, x0, r0 = u0[iz], u0[ix], u0[ir]
+    its_all = 0
+    for attempt in range(2):
+        h_sub = h / m
+        jac = Jacobian(lu, piv, have_lu and (quasi_static or h_lu == h_sub))
+        start, new = (u0, v0, a0, f0, dudz0, energy0, local0, work0, gap0, damping_f0,
+                      rates0), history
+        before = history
+        error, event = 0.0, False
+        for i in range(1, m + 1):
+            zi, xi, ri = z_end, x_end, rot_end
+            if m > 1:
+                zi = z0 + (z_end - z0) * i / m
+                xi = x0 + (x_end - x0) * i / m
+                ri = r0 + (rot_end - r0) * i / m
+            (u_s, v_s, a_s, f_s, dudz_s, energy_s, local_s, work_s, gap_s, damping_s,
+             rates_s) = start
+            status, its, norm, scale, carried, jac, hist_i, error_i, event_i = take_step(
+                u_s, v_s, a_s, f_s, dudz_s, energy_s, zi, xi, ri, h_sub, quasi_static, jac,
+                constants, new, layout, local_s, work_s, gap_s, damping_s, rates_s)
+            its_all += its
+            if status != CONVERGED:
+                return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv,
+                                  jac.have, stick, elem, slider, np.nan, m, m, history, h_sub)
+            before, new = new, hist_i
+            error, event = max(error, error_i), event or event_i
+            start = (carried_part(carried, layout, C_U), carried_part(carried, layout, C_V),
+                     carried_part(carried, layout, C_A), carried_part(carried, layout, C_F0),
+                     carried_part(carried, layout, C_DUDZ),
+                     carried_part(carried, layout, C_ENERGY)[0],
+                     carried_part(carried, layout, C_LOCAL), carried_part(carried, layout, C_WORK),
+                     carried_part(carried, layout, C_GAP),
+                     carried_part(carried, layout, C_DAMPING_F),
+                     carried_part(carried, layout, C_RATES))
+        wanted = 1 if quasi_static or most == 1 else substeps_wanted(
+            m, event, error, control.substep_tolerance, control.event_substeps, most)
+        if wanted <= m or attempt == 1:
+            break
+        m = wanted
+    out = carried_part(carried, layout, C_OUTPUTS)
+    out[out.shape[0] + B_SUBSTEPS] = m
+    carried_part(carried, layout, C_SUBSTEPS_NEXT)[0] = wanted if PREDICT else 1
+    stiffness = static_stiffness(start[0], h / m, system, before, iz) if with_stiffness else np.nan
+    if m == 1:
+        before = history                    # the input arrays: handed back to Python for free
+    return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv, jac.have,
+                      unchanged_or(stick, new.stick), elem,
+                      unchanged_or(slider, new.slider), stiffness, m, wanted, before, h / m)
 
 
 @inlined
@@ -414,35 +478,35 @@ def static_stiffness(u, h, system, history, seat_z):
 def run(k0, h, z, x, rot, quasi_static, carried, jacobian, constants, layout, record):
     """Steps k0, k0 + 1, … of a rig run in one call: step k goes from sample k − 1 to
     sample k, of size h[k] (s), the seat to z[k] (and x[k] if prescribed) and its rotation
-    to rot[k] (``advance``'s rot_end) (arrays (n,)), and is recorded at index k of ``record`` = (outputs (n, n_out), static stiffness, t,
-    z, x (n,), slip, stick, friction force (n, n_c)).
+    to rot[k] (``advance``'s rot_end) (arrays (n,)), each in the sub-steps ``advance``
+    takes (starting with those the step before wanted), and is recorded at index k of
+    ``record`` = (outputs (n, n_out), static stiffness, t, z, x (n,), slip, stick,
+    friction force (n, n_c)).
 
     carried = (carried vector (``CarriedLayout``), t, ``records.History``) at sample
     k0 − 1; jacobian = (``records.Jacobian``, step size it is for); constants, layout as
-    ``advance``. Stops after the last sample, at a step that does not converge (for
-    Python to cut it), at a step that wants sub-steps (``records.StepResult.substeps``,
-    for Python to take it again in sub-steps, reported as a failed step) or after a step
-    that moved a contact to another segment (the system changes). Returns (next k, whether it stopped at a failure, carried, jacobian,
-    the history and size of the last step)."""
+    ``advance``. Stops after the last sample or at a step that does not converge (for
+    Python to cut it). Returns (next k, whether it stopped at a failure, carried,
+    jacobian, the history the last sub-step started from and its size)."""
     flat, t, history = carried
     jac, h_lu = jacobian
     outputs, stiffness, t_rec, z_rec, x_rec, slip, stick, friction = record
     idx = constants.spec.support
     before, h_last = history, 0.0
     for k in range(k0, h.shape[0]):
-        keep = jac.have and (quasi_static or h[k] == h_lu)
         r = advance(carried_part(flat, layout, C_U), carried_part(flat, layout, C_V),
                     carried_part(flat, layout, C_A), carried_part(flat, layout, C_F0),
                     carried_part(flat, layout, C_DUDZ), carried_part(flat, layout, C_ENERGY)[0],
-                    z[k], x[k], rot[k], h[k], quasi_static, jac.lu, jac.piv, keep, constants,
-                    history.f, history.S, history.stick, history.elem, history.slider, layout,
-                    WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
+                    z[k], x[k], rot[k], h[k], quasi_static, jac.lu, jac.piv, jac.have, h_lu,
+                    constants, history.f, history.S, history.stick, history.elem, history.slider,
+                    layout, WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
                     carried_part(flat, layout, C_WORK), carried_part(flat, layout, C_GAP),
-                    carried_part(flat, layout, C_DAMPING_F), carried_part(flat, layout, C_RATES))
-        if r.status != CONVERGED or r.substeps > 1:
+                    carried_part(flat, layout, C_DAMPING_F), carried_part(flat, layout, C_RATES),
+                    int(carried_part(flat, layout, C_SUBSTEPS_NEXT)[0]), SUBSTEPS_ANY)
+        if r.status != CONVERGED:
             return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
         flat, jac = r.carried, Jacobian(r.lu, r.piv, r.have_lu)
-        before, h_last, h_lu = history, h[k], h[k]
+        before, h_last, h_lu = r.before, r.h_last, r.h_last
         history = History(carried_part(flat, layout, C_CONTACT_F),
                           carried_part(flat, layout, C_CONTACT_S), r.stick, r.elem, r.slider)
         t += h[k]
@@ -453,6 +517,4 @@ def run(k0, h, z, x, rot, quasi_static, carried, jacobian, constants, layout, re
         copy_into(friction[k], history.f)
         copy_into(slip[k], history.S)
         copy_into(stick[k], history.stick)
-        if np.any(history.elem != before.elem):
-            return (k + 1, False, (flat, t, history), (jac, h_lu), before, h_last)
     return (h.shape[0], False, (flat, t, history), (jac, h_lu), before, h_last)

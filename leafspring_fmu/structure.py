@@ -96,8 +96,7 @@ def make_system(structure, leaves, link, contacts, slider, clamp_arm,
     return System(d.material.stiffness_damping, leaves, link, contacts, law,
                   np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
                   structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
-                  structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.cand_lo,
-                  structure.cand_hi, structure.dofs.reach,
+                  structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.dofs.reach,
                   Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
                         np.array([structure.dofs.seat_x, structure.dofs.seat_z,
                                   structure.dofs.seat_theta], dtype=np.int64)), bushings,
@@ -114,7 +113,12 @@ def evaluation_dict(ev, with_slider: bool) -> dict:
 
 
 class NotConverged(Exception):
-    """A trial step that did not converge (the driver cuts it)."""
+    """A trial step that did not converge (the driver cuts it); ``substeps``: the sub-steps
+    it was taken in."""
+
+    def __init__(self, message: str, substeps: int = 1):
+        super().__init__(message)
+        self.substeps = substeps
 
 
 @dataclass
@@ -146,6 +150,7 @@ class State:
     contact_gap: np.ndarray = None        # (n_c,) gaps (m) and damping forces (N) of the
     contact_damping_f: np.ndarray = None  # contacts: the contact damping work's start values
     strain_rates: np.ndarray = None  # the leaves' strain rates (``energy.strain_rates``)
+    substeps_next: int = 1   # sub-steps the next dynamic step starts with (``substeps.py``)
 
 
 @dataclass
@@ -180,8 +185,7 @@ def commit(structure, state, ev) -> None:
     """Friction history and dissipated energy of the converged evaluation ``ev`` of
     ``structure`` into ``state`` (which holds the previous step's history on entry)."""
     new, work = commit_history(ev["raw"], history_arrays(state), structure.friction_code,
-                               structure.design.friction.stick_stiffness, structure.cand_lo,
-                               structure.cand_hi)
+                               structure.design.friction.stick_stiffness)
     state.contact_f, state.contact_S, state.contact_stick, state.contact_elem = (
         new.f, new.S, new.stick, new.elem)
     state.slider_f, state.slider_S, state.slider_stick = (float(new.slider[0]), float(new.slider[1]),
@@ -246,45 +250,52 @@ class CompiledStructure:
                                       self.dofs.seat_z))
 
     # ------------------------------------------------------------------ stepping
-    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False,
-             rot_end=0.0) -> tuple:
-        """One step in the compiled kernel (with the static stiffness in the same call if
-        ``with_stiffness``) with the seat rotation ramping to rot_end (rad, counter-clockwise
-        in x–z): (the new State, the sub-steps it wants, ``substeps.substeps_wanted``).
-        Raises NotConverged."""
-        key = (True, 0.0) if quasi_static else (False, h)
-        have_lu = state.jacobian is not None and state.jacobian_key == key
-        lu, piv = state.jacobian if have_lu else self._no_factors   # read only: a renewal
-        before = history_arrays(state)                               # allocates new factors
+    def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False, rot_end=0.0,
+             substeps=(1, 1)) -> State:
+        """One step in the compiled kernel (``step_kernel.advance``; with the static
+        stiffness in the same call if ``with_stiffness``) with the seat rotation ramping to
+        rot_end (rad, counter-clockwise in x–z), in sub-steps: substeps = (how many to start
+        with, most; (1, 1): whole). Returns the new State; raises NotConverged (its
+        ``substeps``: those of the attempt that failed)."""
+        lu, piv, have_lu, h_lu = self._kept_jacobian(state, quasi_static)
+        before = history_arrays(state)
         r = step_kernel.advance(
             state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, rot_end, h,
-            quasi_static, lu, piv, have_lu, self._constants(state), *before,
+            quasi_static, lu, piv, have_lu, h_lu, self._constants(state), *before,
             self._layout.offsets, with_stiffness, state.field_forces[0].ravel(), state.work,
-            state.contact_gap, state.contact_damping_f, state.strain_rates.ravel())
+            state.contact_gap, state.contact_damping_f, state.strain_rates.ravel(), *substeps)
         if r.status != CONVERGED:
             control = self._control[quasi_static]
             raise NotConverged(f"{NEWTON_FAILURES[r.status].format(control.max_iter)} (residual "
-                               f"{r.norm:.3g} N, tolerance {control.rtol * r.scale:.3g} N)")
-        new = self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu), before,
-                             h, quasi_static, r.stiffness if with_stiffness else None)
-        return new, int(r.substeps)
+                               f"{r.norm:.3g} N, tolerance {control.rtol * r.scale:.3g} N)",
+                               int(r.substeps))
+        return self._state_of(r.carried, state.t + h, r, Jacobian(r.lu, r.piv, r.have_lu),
+                              r.before, r.h_last, quasi_static,
+                              r.stiffness if with_stiffness else None)
 
     def run(self, state, k, h, z, x, quasi_static, record, rot=None) -> tuple:
         """Steps k, k + 1, … of a path in the compiled loop (``step_kernel.run``) into the
         recorder's arrays, the seat rotation (counter-clockwise) along ``rot`` (None: 0);
         returns (next k, whether step ``next k`` failed, the State)."""
         rot = np.zeros(len(h)) if rot is None else rot
-        key = (True, 0.0) if quasi_static else (False, float(h[k]))
-        have_lu = state.jacobian is not None and state.jacobian_key == key
-        lu, piv = state.jacobian if have_lu else self._no_factors
+        lu, piv, have_lu, h_lu = self._kept_jacobian(state, quasi_static)
         k_next, failed, (carried, t, history), (jacobian, _), before, h_last = run(
             k, h, z, x, rot, quasi_static, (self._carried(state), state.t, history_arrays(state)),
-            (Jacobian(lu, piv, have_lu), key[1]), self._constants(state), self._layout.offsets,
+            (Jacobian(lu, piv, have_lu), h_lu), self._constants(state), self._layout.offsets,
             record.arrays)
         if k_next > k:
             state = self._state_of(carried, t, history, jacobian, before, h_last,
                                    quasi_static, record.stiffness[k_next - 1])
         return k_next, failed, state
+
+    def _kept_jacobian(self, state, quasi_static) -> tuple:
+        """(lu, piv, whether they are valid for steps of this kind, the step size (s) they
+        are for) of the Jacobian ``state`` keeps (read only: a renewal allocates new
+        factors)."""
+        key = state.jacobian_key
+        if state.jacobian is None or key[:-1] != self.jacobian_key_prefix + (quasi_static,):
+            return (*self._no_factors, False, 0.0)
+        return (*state.jacobian, True, key[-1])
 
     def _carried(self, state) -> np.ndarray:
         """The carried vector (``step_kernel.CarriedLayout``) of ``state``."""
@@ -292,7 +303,8 @@ class CompiledStructure:
         return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
                                   state.contact_f, state.contact_S, state.outputs, local,
                                   length, state.energy, state.work, state.contact_gap,
-                                  state.contact_damping_f, state.strain_rates])
+                                  state.contact_damping_f, state.strain_rates,
+                                  state.substeps_next])
 
     def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
                   stiffness) -> State:
@@ -301,7 +313,7 @@ class CompiledStructure:
         vector's), the ``records.Jacobian``, ``before`` the history the last step (of size
         h) started from; stiffness None if not computed."""
         (u, v, a, f0, dudz, f, S, outputs, local, length, energy, work, gap, damping_f,
-         rates) = self._layout.views(carried)
+         rates, substeps_next) = self._layout.views(carried)
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
@@ -316,7 +328,8 @@ class CompiledStructure:
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length), work=work, contact_gap=gap,
-                     contact_damping_f=damping_f, strain_rates=rates)
+                     contact_damping_f=damping_f, strain_rates=rates,
+                     substeps_next=substeps_next)
 
     # ------------------------------------------------------------------ the kept Jacobian
     def jacobian_arrays(self, jacobian) -> tuple:

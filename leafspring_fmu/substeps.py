@@ -72,9 +72,12 @@ def local_error(a0, a1, h, beta, n) -> float:
 
 
 @callee
-def substeps_wanted(event, error, tolerance, event_substeps, max_substeps) -> int:
-    """The sub-steps of a step with a transition (``event``) and local error ``error``."""
-    m = event_substeps if event else 1
-    if error > tolerance:
-        m = max(m, int(np.ceil((error / tolerance) ** (1.0 / 3.0))))
-    return min(m, max_substeps)
+def substeps_wanted(m, event, error, tolerance, event_substeps, max_substeps) -> int:
+    """The sub-steps a step taken in m sub-steps wants, from its own estimate: a transition
+    in one of them (``event``) wants ``event_substeps``; the largest local error of its
+    sub-steps ``error`` (m) wants m·(error / tolerance)^(1/3) (the error falls as the
+    cube of the step). At least 1, at most ``max_substeps``."""
+    wanted = event_substeps if event else 1
+    if error > 0.0:
+        wanted = max(wanted, int(np.ceil(m * (error / tolerance) ** (1.0 / 3.0))))
+    return min(wanted, max_substeps)

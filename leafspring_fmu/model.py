@@ -89,8 +89,7 @@ class Outputs(Mapping):
 
 _STATE_ARRAY_FIELDS = ("u", "v", "a", "f0", "t", "contact_f", "contact_S", "contact_stick",
                        "contact_elem", "slider_f", "slider_S", "slider_stick", "energy", "pins", "dudz",
-                       "outputs", "work", "contact_gap", "contact_damping_f", "strain_rates",
-                       "substeps_next")
+                       "outputs", "work", "contact_gap", "contact_damping_f", "strain_rates")
                        # the State fields that are an array or a number as they are
 
 
@@ -417,15 +416,14 @@ class LeafSpring:
     def _advance(self, state, h, z_end, x_end, quasi_static, with_stiffness=False,
                  rot_end=0.0):
         """The step of the back end from ``state`` (rot_end: the seat rotation,
-        counter-clockwise, = −θ) in the sub-steps it wants (``substeps.py``: the compiled
-        step takes them, starting with those the step before wanted); the new State, its
-        ``substeps`` output the sub-steps taken. A step that does not converge is taken
+        counter-clockwise, = −θ) in the sub-steps it wants (``substeps.py``; the compiled
+        step takes them, ``step_kernel.advance``); the new State, its ``substeps`` output
+        the sub-steps taken. A step that does not converge is taken
         here in the sub-steps it failed in, each cut in halves where it does not converge
         (``_trial``). ``state`` is never changed."""
         try:
             return self.structure.step(state, h, z_end, x_end, quasi_static, with_stiffness,
-                                       rot_end, (state.substeps_next,
-                                                 self.integrator.step_control.max_substeps))
+                                       rot_end, self.integrator.step_control.max_substeps)
         except (NotConverged, ZeroDivisionError, FloatingPointError) as exc:
             m = getattr(exc, "substeps", 1)
         if m == 1:
@@ -441,7 +439,6 @@ class LeafSpring:
                                         with_stiffness and i == m, r0 + (rot_end - r0) * i / m)
                 taken += cuts
         new.outputs[B_SUBSTEPS] = taken
-        new.substeps_next = 1  # TEMP
         return new
 
     def _trial(self, state, h, z_end, x_end, quasi_static, depth, with_stiffness=False,

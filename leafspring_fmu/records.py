@@ -192,7 +192,6 @@ class StepResult(NamedTuple):
     slider: np.ndarray
     stiffness: float          # static dFz/dz (N/m), NaN unless asked for
     substeps: int             # sub-steps taken (those of the failed attempt if it failed)
-    wanted: int               # sub-steps the step's own estimate wants (``substeps_wanted``)
     before: tuple             # the History the last sub-step started from (static tangent)
     h_last: float             # s: the size of the last sub-step
 

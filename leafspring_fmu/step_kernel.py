@@ -41,9 +41,8 @@ from .substeps import local_error, substeps_wanted, transitions
 SEAT_Z, SEAT_X, X_PRESCRIBED, FRONT_X, FRONT_Z, REAR_X, REAR_Z, PIVOT_X, PIVOT_Z = range(9)
 # the parts of a carried vector, in order (``CarriedLayout``)
 (C_U, C_V, C_A, C_F0, C_DUDZ, C_CONTACT_F, C_CONTACT_S, C_OUTPUTS, C_LOCAL, C_LENGTH,
- C_ENERGY, C_WORK, C_GAP, C_DAMPING_F, C_RATES, C_SUBSTEPS_NEXT) = range(16)
+ C_ENERGY, C_WORK, C_GAP, C_DAMPING_F, C_RATES) = range(15)
 WITH_STIFFNESS = np.True_       # ``advance``'s flag from ``run`` (numpy: see assembly.TANGENT)
-PREDICT = False
 SUBSTEPS_ANY = np.int64(1 << 30)  # ``advance``'s substeps_most: the control's max_substeps
 
 
@@ -54,14 +53,13 @@ class CarriedLayout:
     results (local_shape[0],), dissipated energy (1,) (``records.Evaluation``), the
     cumulative work terms (``energy.N_WORK``: input, damping, numerical), the contacts'
     gaps and damping forces (n_c,) (``energy.strain_energy``), the leaves' strain rates
-    (``local_shape``, ``energy.strain_rates``), the sub-steps the next dynamic step starts
-    with (1,) (``advance``). ``offsets`` (17,) int: the start of each part and the total
-    length, for the kernels."""
+    (``local_shape``, ``energy.strain_rates``). ``offsets`` (16,) int: the start of each
+    part and the total length, for the kernels."""
 
     def __init__(self, n_all: int, n: int, n_c: int, n_out: int, local_shape: tuple):
         rows, cols = local_shape
         sizes = (n_all, n_all, n_all, n_all, n, n_c, n_c, n_out, rows * cols, rows, 1, N_WORK,
-                 n_c, n_c, rows * cols, 1)
+                 n_c, n_c, rows * cols)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self._slices = [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
         self._local_shape = (rows, cols)
@@ -72,12 +70,11 @@ class CarriedLayout:
 
     def views(self, carried: np.ndarray) -> list:
         """The parts of ``carried`` (views, in the order above; ``local`` as
-        ``local_shape``, ``energy`` as a float, the next sub-steps as an int)."""
+        ``local_shape``, ``energy`` as a float)."""
         parts = [carried[s] for s in self._slices]
         parts[C_LOCAL] = parts[C_LOCAL].reshape(self._local_shape)
         parts[C_RATES] = parts[C_RATES].reshape(self._local_shape)
         parts[C_ENERGY] = float(parts[C_ENERGY][0])
-        parts[C_SUBSTEPS_NEXT] = int(parts[C_SUBSTEPS_NEXT][0])
         return parts
 
 
@@ -292,9 +289,9 @@ def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_st
     (``solver.newton_solve``), friction commit, outputs, energy balance (arguments as
     ``advance``; jacobian: the ``records.Jacobian`` to start from, history the
     ``records.History``). Inlined into ``advance`` (its only caller). Returns (status,
-    iterations, norm, scale, carried vector, Jacobian, new History, the local error
-    estimate (m, ``substeps.local_error``; 0 quasi-statically), whether a contact or the
-    slider changed between stick and slip or open and closed (``substeps.transitions``))."""
+    iterations, norm, scale, carried vector, Jacobian, new History, whether a contact or
+    the slider changed between stick and slip or open and closed (dynamic steps only,
+    ``substeps.transitions``))."""
     start = Motion(u0, v0, a0)
     control = constants.static if quasi_static else constants.dynamic
     system, spec = constants.system, constants.spec
@@ -322,7 +319,7 @@ def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_st
     status, its, ev, jac, norm, scale = newton_solve(
         Motion(u, v, a), start, f0, h, quasi_static, control, jacobian, system, history)
     if status != CONVERGED:
-        return status, its, norm, scale, carried, jac, history, 0.0, False
+        return status, its, norm, scale, carried, jac, history, False
     if quasi_static:
         v[:] = 0.0
         a[:] = 0.0
@@ -360,25 +357,34 @@ def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_st
     copy_into(carried_part(carried, layout, C_DAMPING_F), F_d)
     balance_outputs(out, work_terms, 0.0 if quasi_static else kinetic_energy(control.mass, v, n),
                     V, 1.0)
-    error, event = 0.0, False
-    if not quasi_static:
-        error = local_error(a0, a, h, control.beta, n)
-        event = transitions(history.stick, new.stick, gap0, ev.gap, history.slider[2],
-                            new.slider[2])
-    return status, its, norm, scale, carried, jac, new, error, event
+    event = not quasi_static and transitions(history.stick, new.stick, gap0, ev.gap,
+                                             history.slider[2], new.slider[2])
+    return status, its, norm, scale, carried, jac, new, event
+
+
+@inlined
+def carried_start(carried, layout):
+    """The parts of a carried vector a step starts from, in ``take_step``'s order (u, v,
+    a, f0, du/dz, energy, local results, work terms, gaps, damping forces, strain rates)."""
+    return (carried_part(carried, layout, C_U), carried_part(carried, layout, C_V),
+            carried_part(carried, layout, C_A), carried_part(carried, layout, C_F0),
+            carried_part(carried, layout, C_DUDZ), carried_part(carried, layout, C_ENERGY)[0],
+            carried_part(carried, layout, C_LOCAL), carried_part(carried, layout, C_WORK),
+            carried_part(carried, layout, C_GAP), carried_part(carried, layout, C_DAMPING_F),
+            carried_part(carried, layout, C_RATES))
 
 
 @kernel
 def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_static, lu, piv,
             have_lu, h_lu, constants, f, S, stick, elem, slider, layout, with_stiffness, local0,
-            work0, gap0, damping_f0, rates0, substeps_first, substeps_most):
+            work0, gap0, damping_f0, rates0, substeps_most):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
     seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
-    counter-clockwise in x–z: the model's sign, = −pitch), in m equal sub-steps
-    (``take_step`` each, the seat ramping linearly across them; ``substeps.py``):
-    m = substeps_first first; when the step's own estimate (``substeps.substeps_wanted``
-    of its sub-steps) asks for more, it is taken once more from its start in that many,
-    at most min(substeps_most, the control's max_substeps). Quasi-static steps: one.
+    counter-clockwise in x–z: the model's sign, = −pitch), taken whole (``take_step``)
+    and, if it wants sub-steps (``substeps.substeps_wanted``: a transition in it, or its
+    local error estimate), taken again from its start in m equal sub-steps in the same
+    call (the seat ramping linearly across them), m at most min(substeps_most, the
+    control's max_substeps. Quasi-static steps are taken whole.
 
     lu/piv: the kept factorised Jacobian, valid if ``have_lu``, for steps of size h_lu
     (s; any size quasi-statically); constants (``StepConstants``): the
@@ -394,23 +400,24 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     sub-steps taken, local results, energy, work terms, gaps, damping forces) is only
     meaningful if the step converged; the new history holds the old one's arrays where
     they did not change; the static stiffness (``static_stiffness``, at the end of the
-    last sub-step) is NaN unless ``with_stiffness``."""
+    last sub-step) is NaN unless ``with_stiffness``; ``substeps`` the sub-steps taken (if
+    it failed: those of the attempt that failed)."""
     history = History(f, S, stick, elem, slider)
     control = constants.static if quasi_static else constants.dynamic
     system, spec = constants.system, constants.spec
     idx = spec.support
     iz, ix, ir = idx[SEAT_Z], idx[SEAT_X], system.clamp.seat[2]
     most = 1 if quasi_static else max(1, min(substeps_most, control.max_substeps))
-    m = max(1, min(substeps_first, most))
+    m = 1
     z0, x0, r0 = u0[iz], u0[ix], u0[ir]
     its_all = 0
-    for attempt in range(2):
+    for attempt in range(2):                # whole, then in the sub-steps it wants
         h_sub = h / m
         jac = Jacobian(lu, piv, have_lu and (quasi_static or h_lu == h_sub))
         start, new = (u0, v0, a0, f0, dudz0, energy0, local0, work0, gap0, damping_f0,
                       rates0), history
         before = history
-        error, event = 0.0, False
+        event = False
         for i in range(1, m + 1):
             zi, xi, ri = z_end, x_end, rot_end
             if m > 1:
@@ -419,37 +426,30 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
                 ri = r0 + (rot_end - r0) * i / m
             (u_s, v_s, a_s, f_s, dudz_s, energy_s, local_s, work_s, gap_s, damping_s,
              rates_s) = start
-            status, its, norm, scale, carried, jac, hist_i, error_i, event_i = take_step(
+            status, its, norm, scale, carried, jac, hist_i, event_i = take_step(
                 u_s, v_s, a_s, f_s, dudz_s, energy_s, zi, xi, ri, h_sub, quasi_static, jac,
                 constants, new, layout, local_s, work_s, gap_s, damping_s, rates_s)
             its_all += its
             if status != CONVERGED:
                 return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv,
-                                  jac.have, stick, elem, slider, np.nan, m, m, history, h_sub)
+                                  jac.have, stick, elem, slider, np.nan, m, history, h_sub)
             before, new = new, hist_i
-            error, event = max(error, error_i), event or event_i
-            start = (carried_part(carried, layout, C_U), carried_part(carried, layout, C_V),
-                     carried_part(carried, layout, C_A), carried_part(carried, layout, C_F0),
-                     carried_part(carried, layout, C_DUDZ),
-                     carried_part(carried, layout, C_ENERGY)[0],
-                     carried_part(carried, layout, C_LOCAL), carried_part(carried, layout, C_WORK),
-                     carried_part(carried, layout, C_GAP),
-                     carried_part(carried, layout, C_DAMPING_F),
-                     carried_part(carried, layout, C_RATES))
-        wanted = 1 if quasi_static or most == 1 else substeps_wanted(
-            m, event, error, control.substep_tolerance, control.event_substeps, most)
-        if wanted <= m or attempt == 1:
+            event = event or event_i
+            start = carried_start(carried, layout)
+        if attempt == 1 or most == 1:
             break
-        m = wanted
+        m = substeps_wanted(event, local_error(a0, start[2], h, control.beta, system.n),
+                            control.substep_tolerance, control.event_substeps, most)
+        if m == 1:
+            break
     out = carried_part(carried, layout, C_OUTPUTS)
     out[out.shape[0] + B_SUBSTEPS] = m
-    carried_part(carried, layout, C_SUBSTEPS_NEXT)[0] = wanted if PREDICT else 1
     stiffness = static_stiffness(start[0], h / m, system, before, iz) if with_stiffness else np.nan
     if m == 1:
         before = history                    # the input arrays: handed back to Python for free
     return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv, jac.have,
                       unchanged_or(stick, new.stick), elem,
-                      unchanged_or(slider, new.slider), stiffness, m, wanted, before, h / m)
+                      unchanged_or(slider, new.slider), stiffness, m, before, h / m)
 
 
 @inlined
@@ -502,7 +502,7 @@ def run(k0, h, z, x, rot, quasi_static, carried, jacobian, constants, layout, re
                     layout, WITH_STIFFNESS, carried_part(flat, layout, C_LOCAL),
                     carried_part(flat, layout, C_WORK), carried_part(flat, layout, C_GAP),
                     carried_part(flat, layout, C_DAMPING_F), carried_part(flat, layout, C_RATES),
-                    int(carried_part(flat, layout, C_SUBSTEPS_NEXT)[0]), SUBSTEPS_ANY)
+                    SUBSTEPS_ANY)
         if r.status != CONVERGED:
             return (k, True, (flat, t, history), (jac, h_lu), before, h_last)
         flat, jac = r.carried, Jacobian(r.lu, r.piv, r.have_lu)

@@ -15,9 +15,10 @@ results. The interface a back end supplies (docs/architecture.md has the whole p
 ``set_laws(design)``                           friction or contact parameters changed
 ``evaluate(u, v, state, dt, damping)``         forces and tangents (a dict, see below)
 ``outputs(state, ev)``                         the outputs vector of an evaluation
-``step(state, h, z, x, quasi_static, k, rot)`` one trial step: the new State, or raises
-                                               ``NotConverged`` (``state`` untouched); rot:
-                                               the seat rotation (counter-clockwise)
+``step(state, h, z, x, qs, k, rot, m)``        one trial step in at most m sub-steps: the
+                                               new State, or raises ``NotConverged``
+                                               (``state`` untouched); rot: the seat
+                                               rotation (counter-clockwise)
 ``run(state, k, h, z, x, qs, rec, rot)``       steps k… of a path (as many as it does in
                                                one call), recorded into ``rec``
 ``static_stiffness(u, before, h)``             dFz/dz at u from the history ``before``
@@ -150,7 +151,6 @@ class State:
     contact_gap: np.ndarray = None        # (n_c,) gaps (m) and damping forces (N) of the
     contact_damping_f: np.ndarray = None  # contacts: the contact damping work's start values
     strain_rates: np.ndarray = None  # the leaves' strain rates (``energy.strain_rates``)
-    substeps_next: int = 1   # sub-steps the next dynamic step starts with (``substeps.py``)
 
 
 @dataclass
@@ -251,19 +251,19 @@ class CompiledStructure:
 
     # ------------------------------------------------------------------ stepping
     def step(self, state, h, z_end, x_end, quasi_static, with_stiffness=False, rot_end=0.0,
-             substeps=(1, 1)) -> State:
+             substeps=1) -> State:
         """One step in the compiled kernel (``step_kernel.advance``; with the static
         stiffness in the same call if ``with_stiffness``) with the seat rotation ramping to
-        rot_end (rad, counter-clockwise in x–z), in sub-steps: substeps = (how many to start
-        with, most; (1, 1): whole). Returns the new State; raises NotConverged (its
-        ``substeps``: those of the attempt that failed)."""
+        rot_end (rad, counter-clockwise in x–z), in at most ``substeps`` sub-steps (1: whole;
+        ``substeps.py``). Returns the new State; raises NotConverged (its ``substeps``: those
+        of the attempt that failed)."""
         lu, piv, have_lu, h_lu = self._kept_jacobian(state, quasi_static)
         before = history_arrays(state)
         r = step_kernel.advance(
             state.u, state.v, state.a, state.f0, state.dudz, state.energy, z_end, x_end, rot_end, h,
             quasi_static, lu, piv, have_lu, h_lu, self._constants(state), *before,
             self._layout.offsets, with_stiffness, state.field_forces[0].ravel(), state.work,
-            state.contact_gap, state.contact_damping_f, state.strain_rates.ravel(), *substeps)
+            state.contact_gap, state.contact_damping_f, state.strain_rates.ravel(), substeps)
         if r.status != CONVERGED:
             control = self._control[quasi_static]
             raise NotConverged(f"{NEWTON_FAILURES[r.status].format(control.max_iter)} (residual "
@@ -303,8 +303,7 @@ class CompiledStructure:
         return self._layout.pack([state.u, state.v, state.a, state.f0, state.dudz,
                                   state.contact_f, state.contact_S, state.outputs, local,
                                   length, state.energy, state.work, state.contact_gap,
-                                  state.contact_damping_f, state.strain_rates,
-                                  state.substeps_next])
+                                  state.contact_damping_f, state.strain_rates])
 
     def _state_of(self, carried, t, history, jacobian, before, h, quasi_static,
                   stiffness) -> State:
@@ -313,7 +312,7 @@ class CompiledStructure:
         vector's), the ``records.Jacobian``, ``before`` the history the last step (of size
         h) started from; stiffness None if not computed."""
         (u, v, a, f0, dudz, f, S, outputs, local, length, energy, work, gap, damping_f,
-         rates, substeps_next) = self._layout.views(carried)
+         rates) = self._layout.views(carried)
         stick, elem, slider = history.stick, history.elem, history.slider
         lu, piv, have_lu = jacobian
         f_b, S_b, stick_b, elem_b, slider_b = before
@@ -328,8 +327,7 @@ class CompiledStructure:
                      jacobian=(lu, piv) if have_lu else None,
                      jacobian_key=(True, 0.0) if quasi_static else (False, h),
                      outputs=outputs, field_forces=(local, length), work=work, contact_gap=gap,
-                     contact_damping_f=damping_f, strain_rates=rates,
-                     substeps_next=substeps_next)
+                     contact_damping_f=damping_f, strain_rates=rates)
 
     # ------------------------------------------------------------------ the kept Jacobian
     def jacobian_arrays(self, jacobian) -> tuple:

@@ -1,7 +1,8 @@
 """How many sub-steps a dynamic step needs (docs/time_step.md).
 
 A dynamic step of size h is taken whole first. It is taken again as m equal sub-steps
-(the seat ramping linearly across them, as across the step) when
+(the seat ramping linearly across them, as across the step), in the same compiled call
+(``step_kernel.advance``), when
 
 - a transition happened in it: a contact or the rear slider changed between stick and
   slip, or a contact opened or closed. The friction force jumps there by (μs − μd)·F_n
@@ -72,12 +73,9 @@ def local_error(a0, a1, h, beta, n) -> float:
 
 
 @callee
-def substeps_wanted(m, event, error, tolerance, event_substeps, max_substeps) -> int:
-    """The sub-steps a step taken in m sub-steps wants, from its own estimate: a transition
-    in one of them (``event``) wants ``event_substeps``; the largest local error of its
-    sub-steps ``error`` (m) wants m·(error / tolerance)^(1/3) (the error falls as the
-    cube of the step). At least 1, at most ``max_substeps``."""
-    wanted = event_substeps if event else 1
-    if error > 0.0:
-        wanted = max(wanted, int(np.ceil(m * (error / tolerance) ** (1.0 / 3.0))))
-    return min(wanted, max_substeps)
+def substeps_wanted(event, error, tolerance, event_substeps, max_substeps) -> int:
+    """The sub-steps of a step with a transition (``event``) and local error ``error``."""
+    m = event_substeps if event else 1
+    if error > tolerance:
+        m = max(m, int(np.ceil((error / tolerance) ** (1.0 / 3.0))))
+    return min(m, max_substeps)

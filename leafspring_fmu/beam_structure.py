@@ -119,7 +119,7 @@ class BeamStructure(CompiledStructure):
 
     def _system(self, state) -> tuple:
         """The compiled system (``step_kernel.advance``) for the master elements of
-        ``state`` (cached: they change only when a contact moves to another segment)."""
+        ``state`` (cached; each contact keeps the master window it starts with)."""
         key = state.contact_elem.tobytes()
         system = self._systems.get(key)
         if system is None:

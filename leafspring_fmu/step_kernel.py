@@ -1,6 +1,7 @@
 """The beam spring's time step in one compiled call: predictor, Newton, friction commit,
-outputs and (on request) the static stiffness (``advance``), and the rig run that loops
-over the samples in one call (``run``). ``LeafSpring.step``, ``dynamic`` and
+outputs and (on request) the static stiffness, of the step and of the sub-steps it
+wants (``take_step``, ``advance``; ``substeps.py``), and the rig run that loops over the
+samples in one call (``run``). ``LeafSpring.step``, ``dynamic`` and
 ``quasi_static`` spend their time here; Python around it checks the inputs, wraps the
 results in a State and cuts a step that does not converge.
 

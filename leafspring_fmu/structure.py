@@ -212,9 +212,9 @@ def range_problems(name, values, lo, hi, what) -> list:
 
 class CompiledStructure:
     """What the back ends share: the evaluation (``assembly.assemble_system``), the trial
-    step (``step_kernel.advance``: one predictor, one Newton, the friction commit, the
-    outputs), the rig loop (``step_kernel.run``), the static stiffness and the kept
-    Jacobian's arrays, all on the ``records`` a back end builds. A subclass sets
+    step (``step_kernel.advance``: predictor, Newton, friction commit and outputs of the
+    step and of its sub-steps), the rig loop (``step_kernel.run``), the static stiffness
+    and the kept Jacobian's arrays, all on the ``records`` a back end builds. A subclass sets
     ``dofs``, ``asm``, ``n_contacts``, ``cand_lo``, ``cand_hi``, ``friction_code``,
     ``has_slider``, ``_control`` (``controls``), ``_layout`` (``step_kernel.CarriedLayout``),
     ``_output_spec``, ``_no_factors`` and supplies ``_system(state)`` and

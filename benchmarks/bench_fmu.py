@@ -5,8 +5,9 @@ from rest at the bottom of the stroke, the default sub-stepping); prints JSON.
     python benchmarks/bench_fmu.py [--design taper-4leaf] [--steps 400] [--repeat 8]
                                    [--cases 3:9,5:3]
 
-Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared);
-``substeps_mean`` is the mean sub-steps per step of the API run.
+Each cost is the fastest of ``repeat`` runs in alternating order (the machine is shared),
+wall time and (``*_cpu_us``) the process's CPU time, the fairer number on a loaded
+machine; ``substeps_mean`` is the mean sub-steps per step of the API run.
 
 - ``api_step_us``: ``LeafSpring.step`` and reading its outputs, same z(t).
 - ``fmu_step_us``: fmi2SetReal(z, vz) + fmi2DoStep + fmi2GetReal(all outputs) through
@@ -60,13 +61,14 @@ def time_api(design, z):
     stiffness computed within the step, as the FMU does once the master reads it)."""
     spring = LeafSpring(design)
     spring.quasi_static([0.0, z[0]])
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     substeps = 0
     for zk in z[1:]:
         out = spring.step(H, zk, stiffness=True)
         [out[key] for key in OUTPUT_KEYS]
         substeps += out["substeps"]
-    return (time.perf_counter() - start) / (len(z) - 1), substeps / (len(z) - 1)
+    n = len(z) - 1
+    return (time.perf_counter() - start) / n, substeps / n, (time.process_time() - cpu) / n
 
 
 def time_fmu(path, z, replace_advance=None):
@@ -91,17 +93,18 @@ def time_fmu(path, z, replace_advance=None):
         value_in = (fmi2Real * 2)(0.0, 0.0)
         vr_out = (fmi2ValueReference * len(outputs))(*outputs)
         value_out = (fmi2Real * len(outputs))()
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for k in range(1, len(z)):
             value_in[0] = z[k]
             fmu.fmi2SetReal(fmu.component, vr_in, 2, value_in)
             fmu.fmi2DoStep(fmu.component, (k - 1) * H, H, fmi2True)
             fmu.fmi2GetReal(fmu.component, vr_out, len(outputs), value_out)
         elapsed = (time.perf_counter() - start) / (len(z) - 1)
+        cpu = (time.process_time() - cpu) / (len(z) - 1)
         spring_class.advance = real_advance
         fmu.terminate()
         fmu.freeInstance()
-    return elapsed
+    return elapsed, cpu
 
 
 def time_fmu_model(path, z):
@@ -117,8 +120,8 @@ def time_fmu_model(path, z):
                 inside.append(time.perf_counter() - start)
         return timed
 
-    total = time_fmu(path, z, timing)
-    return total, sum(inside[-(len(z) - 1):]) / (len(z) - 1)
+    total, cpu = time_fmu(path, z, timing)
+    return total, sum(inside[-(len(z) - 1):]) / (len(z) - 1), cpu
 
 
 def time_layer(path, z):
@@ -142,24 +145,28 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         path = build_fmu(args.design, Path(tmp) / "bench.fmu")
         time_api(args.design, seat_motion(3))           # compile the model's kernels first
-        layer = min(time_layer(path, seat_motion(max(args.steps, 2000)))
+        layer = min(time_layer(path, seat_motion(max(args.steps, 2000)))[0]
                     for _ in range(args.repeat))
         for frequency, amplitude_mm in cases:
             z = seat_motion(args.steps, frequency, amplitude_mm * 1e-3)
-            api, fmu = [], []
+            api_runs, fmu_runs = [], []
             for rep in range(args.repeat):              # alternate the order, keep the fastest
                 if rep % 2:
-                    fmu.append(time_fmu_model(path, z))
-                api.append(time_api(args.design, z))
+                    fmu_runs.append(time_fmu_model(path, z))
+                api_runs.append(time_api(args.design, z))
                 if not rep % 2:
-                    fmu.append(time_fmu_model(path, z))
-            (api, substeps), (fmu, fmu_model) = min(api), min(fmu)
+                    fmu_runs.append(time_fmu_model(path, z))
+            (api, substeps, _), (fmu, fmu_model, _) = min(api_runs), min(fmu_runs)
+            api_cpu = min(run[2] for run in api_runs)
+            fmu_cpu = min(run[2] for run in fmu_runs)
             result["cases"].append({
                 "frequency_Hz": frequency, "amplitude_mm": amplitude_mm,
                 "substeps_mean": round(substeps, 2),
                 "api_step_us": round(api * 1e6, 1),
                 "fmu_step_us": round(fmu * 1e6, 1),
                 "fmu_model_step_us": round(fmu_model * 1e6, 1),
+                "api_step_cpu_us": round(api_cpu * 1e6, 1),
+                "fmu_step_cpu_us": round(fmu_cpu * 1e6, 1),
                 "layer_fraction_of_api": round(layer / api, 4),
                 "target_layer_below_10_percent": layer < 0.1 * api,
                 "target_fmu_step_below_100_us": fmu <= 100e-6})

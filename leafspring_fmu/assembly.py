@@ -3,12 +3,18 @@
 Every nodal DOF points into one vector ``u`` of length ``n_all``: first the unknowns
 (``n_unknown``, numbered along x across all leaves so that the Jacobian is banded),
 then the known DOFs (prescribed seat motion and the supports, one slot each, so their
-reactions can be read off the assembled internal force). The U-bolt clamp is rigid and
-tied to the seat: the clamp nodes of all half-leaves take the seat's rotation slot, and
+reactions can be read off the assembled internal force). The rigid clamp is tied to
+the seat: the clamp nodes of all half-leaves take the seat's rotation slot, and
 their x and z are known slots of their own that ``fill_clamp`` sets from the seat's
 x, z and rotation (a rigid rotation about the seat point) before every evaluation; what
 an element puts into such a slot belongs to the seat (``DofMap.scatter_of``: the
 tangent goes straight to the seat's DOFs, ``fold_clamp`` moves the residual).
+
+The U-bolt clamp (``mounting.clamp = "u_bolt"``) ties only the x of every leaf's centre
+node to the seat (the centre bolt: a known slot of its own, filled and folded the same
+way); the clamp's two rigid bodies are the seat itself (its x, z, rotation: the seat
+pad) and the top plate, which moves with the seat's x and rotation and has its own z,
+an unknown (``DofMap.plate_z``) held by the U-bolts (``u_bolt``).
 """
 from __future__ import annotations
 
@@ -24,6 +30,7 @@ from .jit import callee, kernel
 from .joints import shackle_pins
 from .joints import slider as joints_slider
 from .records import BeamLeaves, Evaluation, ModalLeaves
+from .u_bolt import u_bolt_forces
 from .solid.corotated import corotated_halves
 
 from .geometry import Mesh
@@ -50,6 +57,16 @@ class DofMap:
     clamp_slots: np.ndarray = None  # (n_clamp, 2) the clamp nodes' own x, z slots (known)
     scatter_of: np.ndarray = None   # (n_all,) where a DOF's force and tangent belong: itself,
                                     # or the seat's x / z for a clamp slot
+    plate_z: int = -1          # the U-bolt clamp's top plate z (an unknown; -1: rigid clamp)
+
+    def body_dofs(self, body: int) -> np.ndarray:
+        """(3,) the DOFs of a clamp body (``geometry.Mesh.contact_clamp``): 1 the top
+        plate (seat x, plate z, seat rotation), 2 the seat pad (the seat's)."""
+        return np.array([self.seat_x, self.plate_z if body == 1 else self.seat_z, self.seat_theta])
+
+    def contact_dofs(self, mesh: Mesh) -> np.ndarray:
+        """(n_c, 12) the DOFs of the contacts' four points (``contact._contact_kernel``)."""
+        return contact_dofs(mesh, self.node_dofs, self.body_dofs(1), self.body_dofs(2))
 
     @property
     def known(self) -> slice:
@@ -66,8 +83,9 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
     and the frame loads ``front_eye`` are read at that node), None: the eye is pinned."""
     n_node = mesh.n_node + len(extra_nodes_X0)
     status = np.zeros((n_node, 3), dtype=int)          # 0 unknown, 1 known
-    clamp = mesh.clamp_nodes
+    clamp, bolted = mesh.clamp_nodes, mesh.centre_nodes
     status[clamp] = 1
+    status[bolted, 0] = 1
     if front_frame is None:
         status[mesh.front_eye, :2] = 1
     status[mesh.n_node:] = 1
@@ -79,34 +97,51 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
              if status[i, j] == 0]
     if not seat_x_prescribed:
         items.append(((0.0, -1, 0), (SEAT_X,)))
-    node_dofs, _, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
-        n_node, items, clamp, seat_x_prescribed)
+    if len(bolted):
+        items.append(((0.0, -1, 1), (EXTRA, PLATE_Z)))
+    node_dofs, extra, n_unknown, nxt, seat_x, seat_z, seat_theta, slots = number_dofs(
+        n_node, items, clamp, seat_x_prescribed, bolted)
     scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
-    # bandwidth over elements and contacts
+    plate_z = extra.get((PLATE_Z,), -1)
+    bodies = {body: np.array([seat_x, plate_z if body == 1 else seat_z, seat_theta]) for body in (1, 2)}
+    # bandwidth over elements, contacts and the U-bolts (plate z to seat z)
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6),
-              node_dofs[contact_nodes].reshape(len(contact_nodes), 3 * contact_nodes.shape[1])]
+              contact_dofs(mesh, node_dofs, bodies[1], bodies[2]),
+              np.array([[plate_z, seat_z]]) if plate_z >= 0 else np.zeros((0, 2), dtype=int)]
     kl, reach = envelope([scatter_of[b] for b in blocks], n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
                   seat_z=seat_z,
                   front_eye=tuple(node_dofs[mesh.front_eye if front_frame is None else front_frame, :2]),
                   rear_eye=tuple(node_dofs[mesh.rear_eye, :2]), kl=kl, reach=reach,
-                  seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of)
+                  seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of, plate_z=plate_z)
+
+
+def contact_dofs(mesh: Mesh, node_dofs: np.ndarray, plate: np.ndarray, pad: np.ndarray) -> np.ndarray:
+    """(n_c, 12) DOFs of the contacts' points: their nodes' (``node_dofs``), a clamp
+    body's (``Mesh.contact_nodes`` -1) ``plate`` or ``pad`` (3,) DOFs."""
+    nodes = mesh.contact_nodes
+    dofs = node_dofs[np.where(nodes >= 0, nodes, 0)]                      # (n_c, 4, 3)
+    body = np.where(mesh.contact_clamp == 1, 0, 1)
+    dofs = np.where((nodes < 0)[:, :, None], np.stack([plate, pad])[body][:, None, :], dofs)
+    return dofs.reshape(len(nodes), 12)
 
 
 NODE, EXTRA, SEAT_X = "node", "extra", "seat x"      # what an unknown of ``number_dofs`` is
+PLATE_Z = "plate z"                                   # the U-bolt clamp's top plate (EXTRA)
 
 
-def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
+def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool, bolted=()) -> tuple:
     """Number the DOFs of a structure (both fidelities): the unknowns first, in the order
     of their sort keys (along x, so that the Jacobian is banded), then the seat's z (and
     x if prescribed) and rotation, then one known slot for every other nodal DOF; the
     clamp nodes' rotation is the seat's, their x and z known slots of their own
-    (``fill_clamp``: the U-bolt clamp is rigid and turns with the seat).
+    (``fill_clamp``: the rigid clamp turns with the seat); the ``bolted`` nodes' (the
+    U-bolt clamp's centre bolt) x a known slot of its own (their z slot: -1).
 
     unknowns: (sort key, what) with what = (NODE, node, dof) | (EXTRA, *key) for a DOF
-    that is not a node's (a modal amplitude) | (SEAT_X,) (free fore-aft seat).
+    that is not a node's (a modal amplitude, the top plate) | (SEAT_X,) (free fore-aft seat).
     Returns (node_dofs (n_node, 3), {key: index} of the EXTRA unknowns, n_unknown, n_all,
-    seat_x, seat_z, seat_theta, the clamp nodes' x and z slots (n_clamp, 2))."""
+    seat_x, seat_z, seat_theta, the clamp and bolted nodes' x and z slots (n_clamp + n_bolted, 2))."""
     node_dofs = np.full((n_node, 3), -1, dtype=int)
     extra, seat_x = {}, -1
     ordered = sorted(unknowns, key=lambda item: item[0])
@@ -127,12 +162,14 @@ def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     seat_theta = nxt
     nxt += 1
     clamp = np.asarray(clamp, dtype=int)
+    bolted = np.asarray(bolted, dtype=int)
     node_dofs[clamp, 2] = seat_theta
-    is_clamp = np.zeros(n_node, dtype=bool)
-    is_clamp[clamp] = True
+    tied = np.zeros((n_node, 3), dtype=bool)
+    tied[clamp, :2] = True
+    tied[bolted, 0] = True
     for i in range(n_node):
         for j in range(3):
-            if node_dofs[i, j] < 0 and not (is_clamp[i] and j < 2):
+            if node_dofs[i, j] < 0 and not tied[i, j]:
                 node_dofs[i, j] = nxt
                 nxt += 1
     # the clamp nodes' own x, z slots last: no tangent reaches them (it goes to the seat's
@@ -140,15 +177,19 @@ def number_dofs(n_node: int, unknowns, clamp, seat_x_prescribed: bool) -> tuple:
     slots = np.arange(nxt, nxt + 2 * len(clamp), dtype=np.int64).reshape(-1, 2)
     node_dofs[clamp, :2] = slots
     nxt += 2 * len(clamp)
+    bolt_slots = np.column_stack([np.arange(nxt, nxt + len(bolted)), np.full(len(bolted), -1)])
+    node_dofs[bolted, 0] = bolt_slots[:, 0]
+    nxt += len(bolted)
+    slots = np.concatenate([slots, bolt_slots.astype(np.int64)])
     return node_dofs, extra, n_unknown, nxt, seat_x, seat_z, seat_theta, slots
 
 
 def clamp_scatter(n_all: int, slots: np.ndarray, seat_x: int, seat_z: int) -> np.ndarray:
     """``DofMap.scatter_of``: every DOF its own, but the clamp nodes' x and z slots
-    ``slots`` (n_clamp, 2), whose forces and tangents are the seat's x and z."""
+    ``slots`` (n_clamp, 2; z -1: none), whose forces and tangents are the seat's x and z."""
     scatter_of = np.arange(n_all)
     scatter_of[slots[:, 0]] = seat_x
-    scatter_of[slots[:, 1]] = seat_z
+    scatter_of[slots[slots[:, 1] >= 0, 1]] = seat_z
     return scatter_of
 
 
@@ -183,7 +224,7 @@ class BandedAssembler:
         self.ldab = self.kl + self.ku + 1
         # the known DOFs a tangent couples to: all but the clamp slots, numbered last
         # (``number_dofs``), whose entries go to the seat's DOFs (``DofMap.scatter_of``)
-        n_slots = 0 if dofs.clamp_slots is None else dofs.clamp_slots.size
+        n_slots = 0 if dofs.clamp_slots is None else int(np.sum(dofs.clamp_slots >= 0))
         self.n_known = dofs.n_all - dofs.n_unknown - n_slots
         self._targets = {}
 
@@ -307,9 +348,10 @@ def fill_clamp(u, v, clamp):
         rx, rz = clamp.arm[k, 0], clamp.arm[k, 1]
         sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
         u[sx] = u[ix] + (c - 1.0) * rx - s * rz
-        u[sz] = u[iz] + s * rx + (c - 1.0) * rz
         v[sx] = v[ix] - w * (s * rx + c * rz)
-        v[sz] = v[iz] + w * (c * rx - s * rz)
+        if sz >= 0:                      # not a centre bolt's (x only)
+            u[sz] = u[iz] + s * rx + (c - 1.0) * rz
+            v[sz] = v[iz] + w * (c * rx - s * rz)
 
 
 @callee
@@ -320,9 +362,10 @@ def fold_clamp(R, clamp):
     for k in range(clamp.slots.shape[0]):
         sx, sz = clamp.slots[k, 0], clamp.slots[k, 1]
         R[ix] += R[sx]
-        R[iz] += R[sz]
         R[sx] = 0.0
-        R[sz] = 0.0
+        if sz >= 0:
+            R[iz] += R[sz]
+            R[sz] = 0.0
 
 
 @callee
@@ -401,6 +444,10 @@ def assemble_system(u, v, dt, c_factor, system, history, with_tangent):
         law.stick_stiffness, law.stiction_velocity, law.transition_velocity, dt, c_factor,
         with_tangent)
     _scatter_active(c.dofs, fc, Kc, active, c.targets, R, buf)
+    if system.clamp.bolt.shape[0] > 0:
+        f_u, K_u = u_bolt_forces(system.clamp, u)
+        _scatter_mapped(system.clamp.bolt.reshape((1, 2)), f_u, K_u, system.clamp.bolt_targets, R,
+                        buf, with_tangent)
     s_ft, s_S, s_stick, s_N = 0.0, 0.0, True, 0.0
     sdofs, sslider = system.slider.dofs, history.slider
     if sdofs.shape[0] > 0:

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import joints
 from .assembly import BandedAssembler, build_dof_map
+from .errors import ConvergenceError
 from .friction import MODEL_CODES
 from .geometry import build_mesh
 from .outputs import OutputLayout
@@ -21,7 +22,12 @@ from .records import LEAF_GAP_DTYPE, BeamLeaves, BeamOutputs, Contacts, Slider
 from .step_kernel import CarriedLayout, step_constants
 from .stress import StressRecovery
 from .structure import NO_LINK, CompiledStructure, controls, make_system
+from .u_bolt import preload_compressions, u_bolt_tension
 
+
+
+PRELOAD_NEWTON = 40             # full Newton iterations of the preload's equilibrium
+PRELOAD_TOLERANCE = 1e-9        # its residual relative to the preload (the steps': 1e-8)
 
 
 class BeamStructure(CompiledStructure):
@@ -65,19 +71,27 @@ class BeamStructure(CompiledStructure):
         mass = np.zeros(self.dofs.n_all)
         for j, m in ((0, mesh.mass_node), (1, mesh.mass_node), (2, mesh.inertia_node)):
             np.add.at(mass, self.dofs.scatter_of[nd[:mesh.n_node, j]], m)
+        self.u_bolt = d.mounting.clamp == "u_bolt"
+        if self.u_bolt:                 # the top plate moves with the stack (its z)
+            mass[self.dofs.plate_z] += d.mounting.clamp_plate_mass
+        self._preload_compressions = (preload_compressions(mesh, d.contact, d.mounting.u_bolt_preload,
+                                                           d.geometry.clamp_length / 2.0)
+                                      if self.u_bolt else {})
+        self._u_bolt_lift0 = -sum(self._preload_compressions.values())
         self._mass = mass[:n_u]
         self.stress = StressRecovery(d, mesh)
-        lowest = len(d.leaves) - 1
-        seat_point0 = np.array([0.0, mesh.X0[mesh.clamp_nodes[2 * lowest], 1]
-                                - 0.5 * d.leaves[lowest].thickness_centre])
+        seat_point0 = mesh.seat_point0
         # outputs: support DOFs, My from the clamp-edge element ends, stresses
-        clamp_elems = np.array([elems[0] for elems in mesh.half_elems])
+        clamp_elems = mesh.clamp_edge_elems
         clamp_nodes = mesh.conn[clamp_elems, 0]
-        self._clamp_arm = mesh.X0[mesh.clamp_nodes] - seat_point0
+        self._clamp_arm = mesh.X0[np.concatenate([mesh.clamp_nodes, mesh.centre_nodes])] - seat_point0
         self._output_spec = BeamOutputs(self.support_index, clamp_elems, mesh.X0[clamp_nodes],
                                         nd[clamp_nodes], seat_point0, self.stress.stations,
                                         self.stress.gauge_data)
         self._control = controls(self._mass[:, None], integrator)
+        if self.u_bolt:                 # the U-bolts' tension cancels in the seat's reaction:
+            self._control = {qs: c._replace(force_floor=max(c.force_floor, d.mounting.u_bolt_preload))
+                             for qs, c in self._control.items()}   # the force scale it sets
         self._no_factors = (np.zeros((n_u, self.asm.ldab)), np.zeros(n_u, dtype=np.int32))
         self._contact_side = mesh.contact_side.astype(float)
         self._leaves = BeamLeaves(elem_dofs, X0a, X0b, mesh.EA, mesh.kb, self.asm.targets(elem_dofs))
@@ -127,7 +141,8 @@ class BeamStructure(CompiledStructure):
             contacts = Contacts(X0c, offc, dofs_c, arc0, len0, self._contact_side,
                                 self.asm.targets(dofs_c))
             system = self._systems[key] = make_system(self, self._leaves, self._link, contacts,
-                                                      self._slider, self._clamp_arm, self._bushings)
+                                                      self._slider, self._clamp_arm, self._bushings,
+                                                      self._u_bolt_lift0)
         return system
 
     def _constants(self, state):
@@ -144,34 +159,102 @@ class BeamStructure(CompiledStructure):
         """X0, offsets (n_c, 4, 2), DOFs (n_c, 12), arc start and length of the two master
         segments (n_c, 2; length 0: one segment) of the contacts (``contact._contact_kernel``)."""
         m = self.mesh
-        nodes = m.contact_nodes                                               # (n_c, 4)
-        X0 = m.X0[nodes]
-        off = np.concatenate([m.contact_offset0[:, None], m.fibre_offset0[nodes[:, 1:]]], axis=1)
-        dofs = self.dofs.node_dofs[nodes].reshape(len(nodes), 12)
-        e = m.contact_elems
-        two = e[:, 1] != e[:, 0]
-        arc0 = m.fibre_arc0[e]
-        len0 = np.column_stack([m.fibre_len0[e[:, 0]], np.where(two, m.fibre_len0[e[:, 1]], 0.0)])
-        return X0, off, dofs, arc0, len0
+        return (m.contact_X0, m.contact_point_offset0, self.dofs.contact_dofs(m), m.contact_arc0,
+                m.contact_len0)
 
     def leaf_gaps(self, state) -> np.ndarray:
         """The gap at every contact of ``state`` (``model.LEAF_GAP_DTYPE``): leaves numbered
         from 1 (main), x the free position of the lower leaf's node (m), gap (m, + open)."""
         ev = self.evaluate(state.u, state.v, state, 1.0)
         m = self.mesh
-        out = np.zeros(self.n_contacts, dtype=LEAF_GAP_DTYPE)
-        out["upper"] = m.contact_master_leaf + 1
-        out["lower"] = m.contact_master_leaf + 2
-        out["x"] = m.X0[m.contact_slave, 0]
-        out["gap"] = ev["contact"].gap
+        leaf = m.contact_clamp == 0                   # not the clamp bodies' (they come last)
+        out = np.zeros(int(leaf.sum()), dtype=LEAF_GAP_DTYPE)
+        out["upper"] = m.contact_master_leaf[leaf] + 1
+        out["lower"] = m.contact_master_leaf[leaf] + 2
+        out["x"] = m.X0[m.contact_slave[leaf], 0]
+        out["gap"] = ev["contact"].gap[leaf]
         rows = np.empty_like(out)
         rows[m.contact_row] = out                 # along each half-leaf, clamp to tip
         return rows
 
     # ------------------------------------------------------------------ results
+    def preload_displacements(self, state):
+        """The U-bolt clamp's equilibrium under its preload at z = 0 with the friction
+        history of ``state`` (``model.LeafSpring.reset``): u (n_all,) by full Newton
+        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset) from the plate and
+        every leaf moved down by the compressions of the interfaces below it
+        (``u_bolt.preload_compressions``), inside the clamp by all of it, outside it along
+        the deflection 1 − 3s² + 2s³ of a beam clamped at the clamp edge (s = 0) and
+        pinned at the eye (s = 1), so that every contact inside the clamp is closed.
+        None for the rigid clamp (the free shape is in equilibrium)."""
+        if not self.u_bolt:
+            return None
+        m, g, c2 = self.mesh, self._preload_compressions, self.design.geometry.clamp_length / 2.0
+        n, kl = self.dofs.n_unknown, self.dofs.kl
+        u = np.zeros(self.dofs.n_all)
+        u[self.dofs.plate_z] = self._u_bolt_lift0
+        side = np.where(m.X0[:, 0] >= 0.0, 1, -1)
+        span = np.where(side > 0, *(self.design.leaves[0].length(sd) - c2 for sd in (1, -1)))
+        s = np.clip((np.abs(m.X0[:, 0]) - c2) / span, 0.0, 1.0)
+        shape, slope = 1.0 - 3.0 * s**2 + 2.0 * s**3, side * (6.0 * s**2 - 6.0 * s) / span
+        depth = np.array([sum(v for master, v in g.items() if master >= k) for k in range(m.n_leaf)])
+        w = -depth[m.node_leaf]
+        nd = self.dofs.node_dofs[:m.n_node]
+        for j, value in ((1, w * shape), (2, w * slope)):
+            free = nd[:, j] < n
+            u[nd[free, j]] = value[free]
+        # the lift at the preload w_P so that the tension is P (secant steps from the
+        # estimate of ``preload_compressions``; the system is rebuilt with each)
+        P, last = self.design.mounting.u_bolt_preload, None
+        for _ in range(PRELOAD_NEWTON):
+            u = self._equilibrium(u, state)
+            T = u_bolt_tension(self._system(state).clamp, u)
+            if abs(T - P) <= PRELOAD_TOLERANCE * 1e3 * P or self.design.mounting.u_bolt_stiffness == 0.0:
+                return u
+            rate = self.design.mounting.u_bolt_stiffness if last is None else \
+                (T - last[1]) / (last[0] - self._u_bolt_lift0)
+            last = (self._u_bolt_lift0, T)
+            self._u_bolt_lift0 += (T - P) / rate
+            self.set_laws(self.design)                     # rebuild the systems with it
+        raise ConvergenceError(f"U-bolt clamp: tension {T:.6g} N, not the preload {P:g} N, "
+                               f"after {PRELOAD_NEWTON} corrections of the lift")
+
+    def _equilibrium(self, u, state):
+        """The static equilibrium at u's prescribed DOFs (u (n_all,) the start, changed)
+        by full Newton iterations with a dense solve (``preload_displacements``)."""
+        n, kl = self.dofs.n_unknown, self.dofs.kl
+        rows, cols = np.meshgrid(np.arange(2 * kl + 1), np.arange(n), indexing="ij")
+        i = rows - kl + cols                               # band row r of column j: A[kl + i − j, j]
+        inside = (i >= 0) & (i < n)
+        tolerance = PRELOAD_TOLERANCE * self._control[True].force_floor
+        for _ in range(PRELOAD_NEWTON):
+            ev = self.evaluate(u, np.zeros_like(u), state, 1.0)
+            R = ev["R"][:n]
+            if np.max(np.abs(R)) <= tolerance:
+                return u
+            K = np.zeros((n, n))
+            K[i[inside], cols[inside]] = ev["band"][rows[inside], cols[inside]]
+            u[:n] -= np.linalg.solve(K, R)
+        raise ConvergenceError(f"U-bolt clamp: no equilibrium under the preload "
+                               f"{self.design.mounting.u_bolt_preload:g} N in {PRELOAD_NEWTON} "
+                               f"Newton iterations (residual {np.max(np.abs(R)):.3g} N)")
+
+    def clamp_forces(self, state) -> dict:
+        """The U-bolt clamp's forces at ``state`` (N): ``u_bolt`` the U-bolts' tension,
+        ``plate`` and ``seat_pad`` the sums of the normal contact forces of the top plate
+        on the main leaf and of the seat pad on the lowest leaf. Rigid clamp: ValueError."""
+        if not self.u_bolt:
+            raise ValueError("clamp_forces: the design's clamp is 'rigid' (no U-bolt clamp)")
+        ev = self.evaluate(state.u, state.v, state, 1.0)
+        F_n, body = ev["contact"].F_n, self.mesh.contact_clamp
+        system = self._system(state)
+        return {"u_bolt": u_bolt_tension(system.clamp, state.u),
+                "plate": float(F_n[body == 1].sum()), "seat_pad": float(F_n[body == 2].sum())}
+
     @property
     def mass(self) -> float:
-        """Mass of the leaves outside the clamp (kg); the clamp region moves with the seat."""
+        """Mass of the leaves (kg): outside the clamp (the rigid clamp's region moves with
+        the seat), all of them with the U-bolt clamp, but not its top plate."""
         return float(self.mesh.mass_node.sum())
 
     def mass_matrix(self, keep) -> np.ndarray:

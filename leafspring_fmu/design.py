@@ -22,6 +22,8 @@ MM = 1e-3
 TAPERS = ("parabolic", "linear", "none")
 FRICTION_MODELS = ("elastic-slip", "velocity-regularised")
 REAR_MOUNTS = ("slider", "shackle")
+CLAMPS = ("rigid", "u_bolt")
+U_BOLT_KEYS = ("u_bolt_preload_N", "u_bolt_stiffness_N_per_mm", "clamp_plate_mass_kg")
 FIBRES = ("top", "bottom")
 
 
@@ -107,6 +109,11 @@ class Mounting:
     front_bushing: Bushing = field(default_factory=Bushing)
     rear_bushing: Bushing = field(default_factory=Bushing)
     pin_radius: float = 0.0          # m, shackle link pins (friction torque μ·|F|·r)
+    clamp: str = "rigid"             # "rigid": leaves tied to the seat at the clamp edges;
+                                     # "u_bolt": leaves through the clamp, pressed by the U-bolts
+    u_bolt_preload: float = 0.0      # N, total tension of the U-bolts in the unloaded spring
+    u_bolt_stiffness: float = 5e8    # N/m, total axial stiffness of the U-bolt legs
+    clamp_plate_mass: float = 2.0    # kg, the top plate (it moves with the clamped stack)
 
 
 @dataclass(frozen=True)
@@ -155,6 +162,7 @@ class Design:
     contact: Contact = field(default_factory=Contact)
     friction: Friction = field(default_factory=Friction)
     elements_per_half_leaf: int = 12
+    elements_per_half_clamp: int = 4  # elements over 0 <= |x| <= c/2 (U-bolt clamp only)
     jounce_limit: float = 0.2        # m, largest compression the spring accepts
     rebound_limit: float = 0.1       # m, largest extension below the free shape
     windup_limit: float = math.radians(WINDUP_LIMIT_DEG)   # rad, largest seat rotation |θ|
@@ -237,6 +245,27 @@ def _bushing(r: "_Reader", mt: dict, side: str) -> Bushing:
     return Bushing(radial=None if radial is None else radial * 1e3,
                    torsional=0.0 if torsional is None else math.degrees(torsional),
                    damping=0.0 if damping is None else damping * 1e3)
+
+
+def _clamp(r: "_Reader", mt: dict, geometry: Geometry) -> dict:
+    """The clamp fields of ``Mounting``: ``clamp`` and, for "u_bolt" (which needs a clamp
+    length > 0 and the preload), the U-bolt keys; those keys with "rigid" are refused."""
+    clamp = r.choice(mt, "mounting", "clamp", "rigid", CLAMPS)
+    if clamp != "u_bolt":
+        for key in U_BOLT_KEYS:
+            if key in mt:
+                r.problems.append(f"mounting.{key} = {mt[key]!r}: only with clamp = 'u_bolt' "
+                                  f"(clamp = {clamp!r})")
+        return dict(clamp=clamp)
+    if geometry.clamp_length <= 0.0:
+        r.problems.append(f"mounting.clamp = 'u_bolt': needs geometry.clamp_length_mm > 0 "
+                          f"(got {geometry.clamp_length / MM:g})")
+    return dict(
+        clamp=clamp,
+        u_bolt_preload=r.number(mt, "mounting", "u_bolt_preload_N", None, 0.0, 5e6, lo_open=True),
+        u_bolt_stiffness=r.number(mt, "mounting", "u_bolt_stiffness_N_per_mm", 5e5, 0.0, 1e9) * 1e3,
+        clamp_plate_mass=r.number(mt, "mounting", "clamp_plate_mass_kg", 2.0, 0.0, 1000.0,
+                                  lo_open=True))
 
 
 def _table(doc: dict, key: str, problems: list[str]) -> dict:
@@ -327,15 +356,16 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
                          f"(0, {leaves[i - 1].length(side) / MM:g}] (not longer than the leaf above)")
 
     mt = _table(doc, "mounting", p)
-    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm", "pin_radius_mm",
-                               *(f"{side}{key}" for side in ("", "front_", "rear_")
-                                 for key in BUSHING_KEYS)})
+    r.unknown(mt, "mounting", {"front", "rear", "shackle_length_mm", "pin_radius_mm", "clamp",
+                               *U_BOLT_KEYS, *(f"{side}{key}" for side in ("", "front_", "rear_")
+                                               for key in BUSHING_KEYS)})
     mounting = Mounting(
         front=r.choice(mt, "mounting", "front", "pin", ("pin",)),
         rear=r.choice(mt, "mounting", "rear", "slider", REAR_MOUNTS),
         shackle_length=r.number(mt, "mounting", "shackle_length_mm", 120.0, 0.0, 1000.0, lo_open=True) * MM,
         front_bushing=_bushing(r, mt, "front_"), rear_bushing=_bushing(r, mt, "rear_"),
         pin_radius=r.number(mt, "mounting", "pin_radius_mm", 0.0, 0.0, 100.0) * MM,
+        **_clamp(r, mt, geometry),
     )
 
     c = _table(doc, "contact", p)
@@ -371,8 +401,9 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
                  f"must exceed stiction_velocity_mm_s = {friction.stiction_velocity / MM!r}")
 
     me = _table(doc, "mesh", p)
-    r.unknown(me, "mesh", {"elements_per_half_leaf"})
+    r.unknown(me, "mesh", {"elements_per_half_leaf", "elements_per_half_clamp"})
     n_el = r.number(me, "mesh", "elements_per_half_leaf", 12, 2, 400, integer=True)
+    n_clamp = r.number(me, "mesh", "elements_per_half_clamp", 4, 1, 100, integer=True)
 
     tr = _table(doc, "travel", p)
     r.unknown(tr, "travel", {"jounce_limit_mm", "rebound_limit_mm", "windup_limit_deg"})
@@ -406,7 +437,8 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
         raise DesignError(p)
     design = Design(name=name, description=str(doc.get("description", "")), leaves=tuple(leaves),
                     material=material, geometry=geometry, mounting=mounting, contact=contact,
-                    friction=friction, elements_per_half_leaf=int(n_el), jounce_limit=jounce,
+                    friction=friction, elements_per_half_leaf=int(n_el),
+                    elements_per_half_clamp=int(n_clamp), jounce_limit=jounce,
                     rebound_limit=rebound, windup_limit=windup, gauges=tuple(gauges),
                     source=source)
     p += free_shape_problems(design)            # leaves that overlap, pads off the leaf above

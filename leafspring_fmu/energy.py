@@ -7,7 +7,8 @@ internal force of all DOFs, M the mass rows of ``records.Control``):
 - kinetic energy T = ½ vᵀMv of the unknowns;
 - strain energy V: the leaves' elastic energy (beam: ½N²l0/EA + ½MᵀK_b⁻¹M per element;
   modal: ½ d_lᵀK d_l per half-body), the shackle link's, the contact penalty potential
-  k·g^(e+1)/(e+1) + ½k_lin·g², the stick springs' f²/(2k_t) and the slider penalty ½k_p·u_z²;
+  k·g^(e+1)/(e+1) + ½k_lin·g², the stick springs' f²/(2k_t), the slider penalty ½k_p·u_z²
+  and the U-bolt clamp's U-bolts (``u_bolt.u_bolt_energy``);
 - friction work: the return mapping's (``friction.commit``, ``energy_dissipated``);
 - damping work: the stiffness-proportional damping's ½(σ_d0 + σ_d1)·Δε, σ_d = β_d·K_l·ε̇
   with the strain rates ε̇ of the velocities at both ends of the step (beam: axial and
@@ -33,6 +34,7 @@ from .jit import callee, kernel
 from .joints import SLIDER_PENALTY
 from .records import BeamLeaves, ModalLeaves
 from .solid.corotated import COMPLEX_STEP, _half_force
+from .u_bolt import u_bolt_energy
 
 # the cumulative work terms a step carries (``step_kernel.CarriedLayout`` C_WORK)
 W_INPUT, W_DAMPING, W_NUMERICAL = range(3)
@@ -269,6 +271,7 @@ def strain_energy(ev, u, system, contact_f, slider_f, friction_code):
     sdofs = system.slider.dofs
     if sdofs.shape[0] > 0:
         V += 0.5 * SLIDER_PENALTY * u[sdofs[1]] ** 2
+    V += u_bolt_energy(system.clamp, u)
     return V, F_d
 
 

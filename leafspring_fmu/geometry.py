@@ -9,7 +9,9 @@ parabolic outside it, reaching z = 0 at the eye centres (the main leaf ends):
 
 Every lower leaf's neutral line is parallel to it, offset along the unit normal by the
 stack height H_k. Each half-leaf is a chain of elements from the clamp edge (node 0,
-tied to the seat) to its end. Leaves below the main leaf carry a pad at their ends that
+tied to the seat) to its end; with the U-bolt clamp (``mounting.clamp = "u_bolt"``) it
+starts at the centre bolt instead (x = 0, the node shared by the leaf's two halves), with
+``elements_per_half_clamp`` elements over the clamp before the clamp edge. Leaves below the main leaf carry a pad at their ends that
 fills the gap to the leaf above, so that in the free shape the pads just touch.
 The eye centre is taken on the main leaf's neutral line at its end (no eye offset).
 
@@ -23,7 +25,13 @@ in the free shape (the chord of a curved fibre would otherwise add its sagitta, 
 0.2 mm, as clearance or penetration). Master: the element the slave lies over, with the
 neighbour it is nearer as a second candidate segment where the slip over the design's
 travel can bring it there (``slip_bound``; ``contact._contact_kernel`` picks the
-segment); beyond the window the segment is extended.
+segment); beyond the window the segment is extended. With the U-bolt clamp the lower
+leaves' nodes inside the clamp are slaves too, and the clamp adds two rigid masters that
+move and turn with the seat: the top plate's bottom face (slaves: the main leaf's top
+fibre nodes inside the clamp) and the seat pad's top face (slaves: the lowest leaf's
+bottom fibre nodes inside the clamp), both flat over |x| <= c/2 and just touching in
+the free shape. Their master points are given relative to the seat point (the kernel's
+node of a clamp body, ``Mesh.contact_clamp``).
 """
 from __future__ import annotations
 
@@ -57,17 +65,28 @@ class Mesh:
     half_elems: tuple         # per (leaf, side): element indices from clamp to tip
     # contacts: slave point = a lower leaf's top fibre (pad top at its tip) at a node,
     # master = up to two segments of the upper leaf's bottom fibre (module docstring)
-    contact_row: np.ndarray       # (n_c,) the contact's row in ``leaf_gaps`` (along each half-leaf)
+    contact_row: np.ndarray       # (n_leaf_c,) the interleaf contact's row in ``leaf_gaps``
+                                  # (along each half-leaf); the clamp bodies' contacts come last
     contact_slave: np.ndarray     # (n_c,) slave node
     contact_offset0: np.ndarray   # (n_c, 2) slave point offset from its node, free shape
-    contact_nodes: np.ndarray     # (n_c, 4) slave, master a, b, c (c = b: one segment)
-    contact_elems: np.ndarray     # (n_c, 2) master elements a–b, b–c (equal: one segment)
-    contact_master_leaf: np.ndarray  # (n_c,) leaf above (0 = main)
+    contact_nodes: np.ndarray     # (n_c, 4) slave, master a, b, c (c = b: one segment;
+                                  # -1: the clamp body of ``contact_clamp``)
+    contact_elems: np.ndarray     # (n_c, 2) master elements a–b, b–c (equal: one segment; -1: a clamp body)
+    contact_master_leaf: np.ndarray  # (n_c,) leaf above (0 = main; -1 the top plate, n_leaf the seat pad)
     contact_side: np.ndarray      # (n_c,)
     contact_pad: np.ndarray       # (n_c,) bool: the slave point is the tip pad's top
     contact_gap0: np.ndarray      # (n_c,) free gap g0 (m)
     pad_thickness: np.ndarray     # (n_c,) pad height above the top fibre (m, 0 off the tip)
     pad_outside: np.ndarray       # (n_c,) how far a pad lies beyond the end of the leaf above (m, <= 0 inside)
+    contact_clamp: np.ndarray     # (n_c,) master: 0 the leaf above, 1 the top plate, 2 the seat pad
+    contact_X0: np.ndarray        # (n_c, 4, 2) free positions of the kernel's four points' nodes
+                                  # (a clamp body's: the seat point)
+    contact_point_offset0: np.ndarray  # (n_c, 4, 2) the points' offsets from those nodes
+    contact_arc0: np.ndarray      # (n_c, 2) master arc coordinate at the start of each segment (m)
+    contact_len0: np.ndarray      # (n_c, 2) free length of each master segment (0: one segment)
+    seat_point0: np.ndarray       # (2,) the seat point: x = 0 on the lowest leaf's bottom fibre
+    centre_nodes: np.ndarray      # (n_leaf,) the centre-bolt node of every leaf (U-bolt clamp; else empty)
+    clamp_edge_elems: np.ndarray  # (n_half,) the first element outside the clamp of every half-leaf
     fibre_offset0: np.ndarray     # (n_node, 2) bottom-fibre offset of every node, free shape
     fibre_arc0: np.ndarray        # (n_elem,) arc coordinate of the bottom fibre at node a of each element
     fibre_len0: np.ndarray        # (n_elem,) free length of each element's bottom-fibre segment
@@ -131,7 +150,10 @@ def build_mesh(design) -> Mesh:
     thick_c = np.array([lf.thickness_centre for lf in design.leaves])
     stack = np.concatenate([[0.0], np.cumsum(0.5 * (thick_c[:-1] + thick_c[1:]))])  # H_k
 
+    u_bolt = design.mounting.clamp == "u_bolt"
+    n_in = design.elements_per_half_clamp if u_bolt else 0     # elements inside the clamp
     X, N, T, leaf_of, side_of, d_of, u_of = [], [], [], [], [], [], []
+    centre_nodes = []
     conn, e_leaf, e_side, half_nodes, half_elems = [], [], [], [], []
     EA, kb, m_node_e = [], [], []
     tip_nodes = np.zeros((len(design.leaves), 2), dtype=int)
@@ -145,22 +167,30 @@ def build_mesh(design) -> Mesh:
             xk = side * u_dense + stack[k] * side * dz1 * nrm
             zk = z1 - stack[k] * nrm
             dk = np.abs(xk)                                  # horizontal distance, increasing
-            d_nodes = _subdivide(_half_leaf_breakpoints(design, k, side, c2),
-                                 design.elements_per_half_leaf)
-            u_nodes = np.interp(d_nodes, dk, u_dense)
+            d_nodes = np.concatenate([np.linspace(0.0, c2, n_in + 1)[:-1],
+                                      _subdivide(_half_leaf_breakpoints(design, k, side, c2),
+                                                 design.elements_per_half_leaf)])
+            inside = d_nodes < c2                            # flat: u = d, on the offset line
+            u_nodes = np.where(inside, d_nodes, np.interp(d_nodes, dk, u_dense))
             _, dz_n = _main_leaf_line(geo.camber, c2, L1, u_nodes)
             nrm_n = 1.0 / np.sqrt(1.0 + dz_n**2)
+            pts = np.column_stack([np.where(inside, side * d_nodes, np.interp(d_nodes, dk, xk)),
+                                   np.where(inside, -geo.camber - stack[k], np.interp(d_nodes, dk, zk))])
+            pts[n_in] = [side * c2, -geo.camber - stack[k]]  # exact clamp edge
+            shared = 1 if (u_bolt and side < 0) else 0       # the rear half starts at the front's centre node
             start = len(X)
-            pts = np.column_stack([np.interp(d_nodes, dk, xk), np.interp(d_nodes, dk, zk)])
-            pts[0] = [side * c2, -geo.camber - stack[k]]     # exact clamp edge
-            X.extend(pts)
-            N.extend(np.column_stack([-side * dz_n * nrm_n, nrm_n]))
-            T.extend(leaf.thickness(d_nodes))
-            leaf_of.extend([k] * len(d_nodes))
-            side_of.extend([side] * len(d_nodes))
-            d_of.extend(d_nodes)
-            u_of.extend(u_nodes)
-            nodes = np.arange(start, start + len(d_nodes))
+            X.extend(pts[shared:])
+            N.extend(np.column_stack([-side * dz_n * nrm_n, nrm_n])[shared:])
+            T.extend(leaf.thickness(d_nodes)[shared:])
+            leaf_of.extend([k] * (len(d_nodes) - shared))
+            side_of.extend([side] * (len(d_nodes) - shared))
+            d_of.extend(d_nodes[shared:])
+            u_of.extend(u_nodes[shared:])
+            nodes = np.arange(start - shared, start + len(d_nodes) - shared)
+            if shared:
+                nodes[0] = centre_nodes[k]
+            elif u_bolt:
+                centre_nodes.append(start)
             tip_nodes[k, si] = nodes[-1]
             e0 = len(conn)
             for a, b in zip(nodes[:-1], nodes[1:]):
@@ -213,13 +243,18 @@ def build_mesh(design) -> Mesh:
 
     node_leaf = np.array(leaf_of)
     node_side = np.array(side_of)
+    lowest = len(design.leaves) - 1
+    seat_point0 = np.array([0.0, -geo.camber - stack[lowest] - 0.5 * thick_c[lowest]])
     contacts = _contacts(design, np.array(d_of), np.array(u_of), stack, X0, normal0, thickness,
-                         conn, fibre_offset0, fibre_len0, half_nodes, half_elems)
+                         conn, fibre_offset0, fibre_len0, fibre_arc0, half_nodes, half_elems,
+                         n_in, seat_point0)
     return Mesh(
         X0=X0, normal0=normal0, thickness=thickness, node_leaf=node_leaf, node_side=node_side,
         conn=conn, elem_leaf=np.array(e_leaf), elem_side=np.array(e_side), EA=np.array(EA),
         kb=np.array(kb), mass_node=mass, inertia_node=inertia,
-        clamp_nodes=np.array([hn[0] for hn in half_nodes]), tip_nodes=tip_nodes,
+        clamp_nodes=np.array([] if u_bolt else [hn[0] for hn in half_nodes], dtype=int),
+        tip_nodes=tip_nodes, seat_point0=seat_point0, centre_nodes=np.array(centre_nodes, dtype=int),
+        clamp_edge_elems=np.array([elems[n_in] for elems in half_elems]),
         half_nodes=tuple(half_nodes), half_elems=tuple(half_elems),
         **contacts, fibre_offset0=fibre_offset0, fibre_arc0=fibre_arc0,
         fibre_len0=fibre_len0, front_eye=int(tip_nodes[0, 0]), rear_eye=int(tip_nodes[0, 1]))
@@ -241,9 +276,10 @@ def slip_bound(design, d, thickness_pair):
 
 
 def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_offset0, fibre_len0,
-              half_nodes, half_elems) -> dict:
+              fibre_arc0, half_nodes, half_elems, n_in, seat_point0) -> dict:
     """The contact fields of ``Mesh`` (module docstring): d_of, u_of (n_node,) horizontal
-    distance and main-line coordinate of every node, stack (n_leaf,) H_k."""
+    distance and main-line coordinate of every node, stack (n_leaf,) H_k, n_in the
+    elements of a half-leaf inside the clamp (0: the rigid clamp)."""
     geo = design.geometry
     c2 = geo.clamp_length / 2.0
     main = design.leaves[0]
@@ -257,7 +293,8 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
             fa, fb = X0[a] + fibre_offset0[a], X0[b] + fibre_offset0[b]
             seg = fb - fa                                              # (n_e, 2)
             seg_len2 = np.einsum("ij,ij->i", seg, seg)
-            nodes = half_nodes[2 * k + si][1:]                         # outside the clamp
+            # outside the clamp (rigid clamp); with the U-bolt clamp all, the centre once
+            nodes = half_nodes[2 * k + si][0 if (n_in and side > 0) else 1:]
             top = X0[nodes] + 0.5 * thickness[nodes, None] * normal0[nodes]
             xi = (np.einsum("cj,ej->ce", top, seg) - np.einsum("ej,ej->e", fa, seg)[None, :]) / seg_len2
             j = np.argmin(np.abs(xi - 0.5), axis=1)                    # the element it lies over
@@ -298,13 +335,52 @@ def _contacts(design, d_of, u_of, stack, X0, normal0, thickness, conn, fibre_off
     # along the overlap), then the rest; ``contact_row`` keeps the order along the leaves
     order = np.concatenate([np.flatnonzero(arr["pad"]), np.flatnonzero(~arr["pad"])]).astype(int)
     arr = {key: value[order] for key, value in arr.items()}
-    return dict(contact_row=order,contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"].reshape(-1, 2),
-                contact_nodes=arr["nodes"].astype(int).reshape(-1, 4),
-                contact_elems=arr["elems"].astype(int).reshape(-1, 2),
+    arr["nodes"] = arr["nodes"].astype(int).reshape(-1, 4)
+    arr["elems"] = arr["elems"].astype(int).reshape(-1, 2)
+    arr["offset"] = arr["offset"].reshape(-1, 2)
+    arr["clamp"] = np.zeros(len(order), dtype=int)
+    # the kernel's arrays: the points' nodes and offsets, the master segments' arcs
+    nodes, e = arr["nodes"], arr["elems"]
+    arr["X0"] = X0[nodes]
+    arr["point_offset"] = np.concatenate([arr["offset"][:, None], fibre_offset0[nodes[:, 1:]]], axis=1)
+    two = e[:, 1] != e[:, 0]
+    arr["arc0"] = fibre_arc0[e].reshape(-1, 2)
+    arr["len0"] = np.column_stack([fibre_len0[e[:, 0]], np.where(two, fibre_len0[e[:, 1]], 0.0)])
+    if n_in:
+        clamp = _clamp_body_contacts(design, X0, thickness, half_nodes, n_in, seat_point0)
+        arr = {key: np.concatenate([arr[key], clamp[key]]) for key in arr}
+    return dict(contact_row=order, contact_slave=arr["slave"].astype(int), contact_offset0=arr["offset"],
+                contact_nodes=arr["nodes"], contact_elems=arr["elems"],
                 contact_master_leaf=arr["master"].astype(int), contact_side=arr["side"].astype(int),
                 contact_pad=arr["pad"].astype(bool), contact_gap0=arr["gap0"].astype(float),
                 pad_thickness=arr["pad_thickness"].astype(float),
-                pad_outside=arr["outside"].astype(float))
+                pad_outside=arr["outside"].astype(float), contact_clamp=arr["clamp"],
+                contact_X0=arr["X0"], contact_point_offset0=arr["point_offset"],
+                contact_arc0=arr["arc0"], contact_len0=arr["len0"])
+
+
+def _clamp_body_contacts(design, X0, thickness, half_nodes, n_in, seat_point0) -> dict:
+    """The contacts of the U-bolt clamp's rigid bodies (module docstring), the fields of
+    ``_contacts``: the main leaf's top fibre under the top plate (clamp 1) and the lowest
+    leaf's bottom fibre on the seat pad (clamp 2), every node inside the clamp once."""
+    c2 = design.geometry.clamp_length / 2.0
+    lowest = len(design.leaves) - 1
+    rows = []
+    for body, leaf, fibre, side in ((1, 0, 0.5, 1), (2, lowest, -0.5, -1)):
+        nodes = np.concatenate([half_nodes[2 * leaf][:n_in + 1], half_nodes[2 * leaf + 1][1:n_in + 1]])
+        offset = np.column_stack([np.zeros(len(nodes)), fibre * thickness[nodes]])
+        face = X0[nodes[0], 1] + offset[0, 1]                 # the plate's bottom / the pad's top
+        ends = np.array([[-c2, face], [c2, face], [c2, face]]) - seat_point0
+        rows.append(dict(
+            slave=nodes, offset=offset, nodes=np.column_stack([nodes] + [np.full(len(nodes), -1)] * 3),
+            elems=np.full((len(nodes), 2), -1), master=np.full(len(nodes), -1 if body == 1 else lowest + 1),
+            side=np.full(len(nodes), side), pad=np.zeros(len(nodes), dtype=bool), gap0=np.zeros(len(nodes)),
+            pad_thickness=np.zeros(len(nodes)), outside=np.full(len(nodes), -np.inf),
+            clamp=np.full(len(nodes), body),
+            X0=np.concatenate([X0[nodes][:, None], np.broadcast_to(seat_point0, (len(nodes), 3, 2))], axis=1),
+            point_offset=np.concatenate([offset[:, None], np.broadcast_to(ends, (len(nodes), 3, 2))], axis=1),
+            arc0=np.tile([0.0, 2.0 * c2], (len(nodes), 1)), len0=np.tile([2.0 * c2, 0.0], (len(nodes), 1))))
+    return {key: np.concatenate([r[key] for r in rows]) for key in rows[0]}
 
 
 OVERLAP_TOLERANCE = 1e-6      # m: free gap or pad overhang a design may have (round-off)

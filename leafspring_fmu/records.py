@@ -98,10 +98,16 @@ class Bushings(NamedTuple):
 
 
 class Clamp(NamedTuple):
-    """The rigid U-bolt clamp turning with the seat (``assembly.fill_clamp``)."""
-    slots: np.ndarray         # (n_clamp, 2) int: the clamp nodes' own x, z slots (known)
+    """The clamp turning with the seat (``assembly.fill_clamp``) and its U-bolts (``u_bolt``)."""
+    slots: np.ndarray         # (n_clamp, 2) int: the clamp nodes' own x, z slots (known; z -1:
+                              # a centre bolt's, x only)
     arm: np.ndarray           # (n_clamp, 2) their free positions relative to the seat point (m)
     seat: np.ndarray          # (3,) int: the seat's x, z and rotation DOFs
+    bolt: np.ndarray          # (2,) int: the top plate's z and the seat's z; (0,): no U-bolts
+    bolt_targets: np.ndarray  # (1, 2, 2) or (0, 2, 2) ``assembly.scatter_targets`` of ``bolt``
+    preload: float            # N: the U-bolts' tension at the lift ``lift0``
+    rate: float               # N/m: their axial stiffness
+    lift0: float              # m: the plate's lift (plate z − seat z) at the preload
 
 
 class System(NamedTuple):

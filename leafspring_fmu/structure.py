@@ -82,12 +82,14 @@ NO_BUSHINGS = Bushings(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 3)), np.ze
 
 
 def make_system(structure, leaves, link, contacts, slider, clamp_arm,
-                bushings=NO_BUSHINGS) -> System:
+                bushings=NO_BUSHINGS, u_bolt_lift0: float = 0.0) -> System:
     """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
     these leaves, shackle link, contacts and slider; clamp_arm (n_clamp, 2): the clamp
     nodes' free positions relative to the seat point (m), in the order of
-    ``DofMap.clamp_slots``."""
+    ``DofMap.clamp_slots``; u_bolt_lift0: the U-bolt clamp's ``u_bolt.preload_lift`` (m)."""
     d = structure.design
+    dofs = structure.dofs
+    bolt = np.array([dofs.plate_z, dofs.seat_z] if dofs.plate_z >= 0 else [], dtype=np.int64)
     c, fr = d.contact, d.friction
     law = ContactLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp,
                      fr.stick_stiffness, fr.stiction_velocity, fr.transition_velocity)
@@ -98,9 +100,10 @@ def make_system(structure, leaves, link, contacts, slider, clamp_arm,
                   structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
                   structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.cand_lo,
                   structure.cand_hi, structure.dofs.reach,
-                  Clamp(structure.dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
-                        np.array([structure.dofs.seat_x, structure.dofs.seat_z,
-                                  structure.dofs.seat_theta], dtype=np.int64)), bushings,
+                  Clamp(dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
+                        np.array([dofs.seat_x, dofs.seat_z, dofs.seat_theta], dtype=np.int64),
+                        bolt, asm.targets(bolt.reshape(-1, 2)), float(d.mounting.u_bolt_preload),
+                        float(d.mounting.u_bolt_stiffness), float(u_bolt_lift0)), bushings,
                   d.mounting.pin_radius if link.dofs.shape[0] else 0.0)
 
 
@@ -217,6 +220,11 @@ class CompiledStructure:
     ``_constants(state)`` (the ``records.System`` and ``step_kernel.StepConstants`` for
     the master elements of ``state``)."""
     jacobian_key_prefix = ()        # jacobian_key = prefix + (quasi_static, h)
+
+    def preload_displacements(self, state):
+        """None: the free shape is in equilibrium (a preloaded clamp's back end returns
+        the displacements of its preload's equilibrium, ``model.LeafSpring.reset``)."""
+        return None
 
     def evaluate(self, u, v, state, dt, damping_factor=0.0) -> dict:
         """Internal forces and tangents at u, v with the friction history of ``state``

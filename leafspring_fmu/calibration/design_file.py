@@ -64,6 +64,10 @@ def design_to_toml(design, header=(), comments=None) -> str:
             mounting.append((f"{side}bushing_torsional_N_m_per_deg", math.radians(b.torsional)))
         if b.damping > 0.0:
             mounting.append((f"{side}bushing_damping_N_s_per_mm", b.damping / 1e3))
+    if mt.clamp != "rigid":
+        mounting += [("clamp", mt.clamp), ("u_bolt_preload_N", mt.u_bolt_preload),
+                     ("u_bolt_stiffness_N_per_mm", mt.u_bolt_stiffness / 1e3),
+                     ("clamp_plate_mass_kg", mt.clamp_plate_mass)]
     table("mounting", mounting)
     k_mm = c.stiffness / Contact.stiffness_from_mm(1.0, c.exponent)
     table("contact", [("stiffness_N_per_mm", k_mm), ("exponent", c.exponent),
@@ -76,7 +80,8 @@ def design_to_toml(design, header=(), comments=None) -> str:
                        ("stick_stiffness_N_per_mm", fr.friction.stick_stiffness * MM),
                        ("stiction_velocity_mm_s", fr.friction.stiction_velocity / MM),
                        ("transition_velocity_mm_s", fr.friction.transition_velocity / MM)])
-    table("mesh", [("elements_per_half_leaf", int(d.elements_per_half_leaf))])
+    table("mesh", [("elements_per_half_leaf", int(d.elements_per_half_leaf))]
+          + ([("elements_per_half_clamp", int(d.elements_per_half_clamp))] if mt.clamp != "rigid" else []))
     table("travel", [("jounce_limit_mm", d.jounce_limit / MM), ("rebound_limit_mm", d.rebound_limit / MM),
                      ("windup_limit_deg", round(math.degrees(d.windup_limit), 12))])
     for gauge in d.gauges:

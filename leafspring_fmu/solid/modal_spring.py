@@ -307,6 +307,9 @@ class ModalStructure(CompiledStructure):
             if not getattr(d.mounting, f"{side}_bushing").rigid:
                 problems.append(f"mounting.{side}_bushing: the modal fidelity has rigid eye pins "
                                 "only (the beam fidelity has the bushings)")
+        if d.mounting.clamp != "rigid":
+            problems.append(f"mounting.clamp = {d.mounting.clamp!r}: the modal fidelity has the "
+                            "rigid clamp only (allowed: 'rigid'; the beam fidelity has 'u_bolt')")
         if problems:
             raise DesignError(problems)
         self.seat_x_prescribed = bool(seat_x_prescribed)

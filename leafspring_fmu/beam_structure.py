@@ -28,6 +28,8 @@ from .u_bolt import preload_compressions, u_bolt_tension
 
 PRELOAD_NEWTON = 40             # full Newton iterations of the preload's equilibrium
 PRELOAD_TOLERANCE = 1e-9        # its residual relative to the preload (the steps': 1e-8)
+PRELOAD_TENSION_TOLERANCE = 1e-6  # the U-bolts' tension at the end, relative to the preload
+FRICTION_COEFFICIENTS = ("interleaf_static", "interleaf_dynamic", "shackle_static", "shackle_dynamic")
 
 
 class BeamStructure(CompiledStructure):
@@ -181,7 +183,7 @@ class BeamStructure(CompiledStructure):
     def preload_displacements(self, state):
         """The U-bolt clamp's equilibrium under its preload at z = 0 with the friction
         history of ``state`` (``model.LeafSpring.reset``): u (n_all,) by full Newton
-        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset) from the plate and
+        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset), frictionless, from the plate and
         every leaf moved down by the compressions of the interfaces below it
         (``u_bolt.preload_compressions``), inside the clamp by all of it, outside it along
         the deflection 1 − 3s² + 2s³ of a beam clamped at the clamp edge (s = 0) and
@@ -203,19 +205,23 @@ class BeamStructure(CompiledStructure):
         for j, value in ((1, w * shape), (2, w * slope)):
             free = nd[:, j] < n
             u[nd[free, j]] = value[free]
-        # the lift at the preload w_P so that the tension is P (secant steps from the
-        # estimate of ``preload_compressions``; the system is rebuilt with each)
-        P, last = self.design.mounting.u_bolt_preload, None
-        for _ in range(PRELOAD_NEWTON):
-            u = self._equilibrium(u, state)
-            T = u_bolt_tension(self._system(state).clamp, u)
-            if abs(T - P) <= PRELOAD_TOLERANCE * 1e3 * P or self.design.mounting.u_bolt_stiffness == 0.0:
-                return u
-            rate = self.design.mounting.u_bolt_stiffness if last is None else \
-                (T - last[1]) / (last[0] - self._u_bolt_lift0)
-            last = (self._u_bolt_lift0, T)
-            self._u_bolt_lift0 += (T - P) / rate
-            self.set_laws(self.design)                     # rebuild the systems with it
+        # frictionless (the stack settles as the nuts are tightened: no stick force is
+        # left in it), the lift at the preload w_P corrected until the tension is P
+        # (secant steps from the estimate of ``preload_compressions``)
+        design, P, last = self.design, self.design.mounting.u_bolt_preload, None
+        try:
+            for _ in range(PRELOAD_NEWTON):
+                self.set_laws(design.with_friction(**{key: 0.0 for key in FRICTION_COEFFICIENTS}))
+                u = self._equilibrium(u, state)
+                T = u_bolt_tension(self._system(state).clamp, u)
+                if abs(T - P) <= PRELOAD_TENSION_TOLERANCE * P or design.mounting.u_bolt_stiffness == 0.0:
+                    return u
+                rate = design.mounting.u_bolt_stiffness if last is None else \
+                    (T - last[1]) / (last[0] - self._u_bolt_lift0)
+                last = (self._u_bolt_lift0, T)
+                self._u_bolt_lift0 += (T - P) / rate
+        finally:
+            self.set_laws(design)
         raise ConvergenceError(f"U-bolt clamp: tension {T:.6g} N, not the preload {P:g} N, "
                                f"after {PRELOAD_NEWTON} corrections of the lift")
 

@@ -242,7 +242,7 @@ class LeafSpring:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the free shape at t = 0 with no friction history (a U-bolt clamp: in
-        equilibrium under its preload, found quasi-statically at z = 0)."""
+        equilibrium under its preload at z = 0, ``preload_displacements``)."""
         s = self.structure
         n_all, n_c = s.dofs.n_all, s.n_contacts
         zeros = np.zeros(n_all)
@@ -254,8 +254,13 @@ class LeafSpring:
                            dudz=np.zeros(s.dofs.n_unknown), work=np.zeros(3),
                            contact_gap=np.zeros(n_c), contact_damping_f=np.zeros(n_c))
         preload = s.preload_displacements(self.state)
-        if preload is not None:
+        if preload is not None:         # slip is measured from the preloaded spring
             self.state.u = preload
+            ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
+            self.state.contact_S = ev["contact"].S.copy()
+            if ev["slider"] is not None:
+                self.state.slider_S = float(ev["slider"][1])
+            self.state.pins[2:4] = ev["raw"].pin_S
         ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
         self.state.contact_S = ev["contact"].S.copy()
         before = copy.copy(self.state)
@@ -266,9 +271,6 @@ class LeafSpring:
         _, _, self.state.contact_damping_f, self.state.strain_rates = s.energies(self.state, ev)
         self.state.outputs = s.outputs(self.state, ev)
         self.state.field_forces = (ev["local"], ev["length"])
-        if preload is not None:
-            self.state = self._advance(self.state, 1.0, 0.0, 0.0, True)
-            self.state.t, self.state.energy = 0.0, 0.0    # from an assumed start: not a history
 
     def get_state(self) -> State:
         """A complete, independent snapshot of the model state (picklable)."""

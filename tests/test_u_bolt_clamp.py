@@ -2,7 +2,8 @@
 
 - equilibrium: the seat pad carries the U-bolts' tension plus the seat force, the top
   plate carries the tension, and the seat force equals the eye reactions (a two-leaf
-  spring with friction, loaded beyond its free shape);
+  spring with friction, loaded beyond its free shape); the tension is the preload in the
+  unloaded spring; the seat work balances strain energy and friction;
 - convergence to the rigid clamp: a flat leaf whose clamp contacts stiffen (and whose
   preload grows) approaches the rigid clamp's rate 2·3EI/a³;
 - a closed form: a flat leaf pressed between the rigid plate and pad by linear contacts
@@ -63,6 +64,7 @@ def test_preloaded_clamp_equilibrium():
            "mounting": u_bolt(80e3, 5e5), "mesh": {"elements_per_half_leaf": 10}}
     spring = LeafSpring(design_from_dict(doc), quasi_static=True)
     structure = spring.structure
+    assert structure.clamp_forces(spring.state)["u_bolt"] == pytest.approx(80e3, rel=1e-6)
     for z in (0.0, 20 * MM, 40 * MM):
         if z > 0.0:
             spring.quasi_static([z], increment=2 * MM)
@@ -80,6 +82,21 @@ def test_preloaded_clamp_equilibrium():
     assert np.all(gaps[inside] < 0.0)
     field = spring.stress_field()
     assert np.any((np.abs(field.x0) < 75 * MM - 1e-9) & (field.leaf == 0) & (field.von_mises > 0.0))
+
+
+def test_quasi_static_loading_balances_seat_work_with_strain_energy_and_friction():
+    """From the preloaded spring the seat work (the trapezoid of Fz over z) goes into the
+    strain energy (leaves, contacts, U-bolts, stick springs) and friction."""
+    doc = {"name": "two", "geometry": {"camber_mm": 60.0, "clamp_length_mm": 150.0},
+           "leaf": [{"front_length_mm": 700.0, "thickness_centre_mm": 20.0, "eyes": True},
+                    {"front_length_mm": 560.0, "thickness_centre_mm": 16.0}],
+           "mounting": u_bolt(150e3, 5e5), "mesh": {"elements_per_half_leaf": 10}}
+    r = LeafSpring(design_from_dict(doc), quasi_static=True).quasi_static([40 * MM], increment=1 * MM)
+    W = r.energy_input[-1] - r.energy_input[0]
+    assert W == pytest.approx(np.trapezoid(r.Fz, r.z), rel=1e-5)
+    stored = r.energy_strain[-1] - r.energy_strain[0] + r.energy_dissipated[-1] - r.energy_dissipated[0]
+    assert r.energy_dissipated[-1] - r.energy_dissipated[0] > 0.01 * W
+    assert stored == pytest.approx(W, rel=1e-3)
 
 
 def test_stiff_preloaded_clamp_approaches_rigid_rate():

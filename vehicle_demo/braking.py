@@ -114,8 +114,7 @@ def layout_of(design: str, pitch_inertia: float, z_installed: float) -> AxleLayo
     from leafspring_fmu.geometry import build_mesh
     d = load_design(design)
     mesh = build_mesh(d)
-    lowest = len(d.leaves) - 1
-    seat_z = mesh.X0[mesh.clamp_nodes[2 * lowest], 1] - 0.5 * d.leaves[lowest].thickness_centre
+    seat_z = mesh.seat_point0[1]
     front, rear = mesh.X0[mesh.front_eye], mesh.X0[mesh.rear_eye]
     return AxleLayout(pitch_inertia, eye_front=float(front[0]), eye_rear=float(-rear[0]),
                       eye_height=float(0.5 * (front[1] + rear[1]) - seat_z - z_installed))

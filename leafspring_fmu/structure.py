@@ -13,6 +13,8 @@ results. The interface a back end supplies (docs/architecture.md has the whole p
 ``cand_lo``, ``cand_hi``, ``friction_code``    starts on and may move within, the law
 ``jacobian_key_prefix``                        tags the kept Jacobian of this back end
 ``set_laws(design)``                           friction or contact parameters changed
+``preload_displacements(state)``               u of a preloaded clamp's equilibrium at
+                                               reset (None: the free shape)
 ``evaluate(u, v, state, dt, damping)``         forces and tangents (a dict, see below)
 ``outputs(state, ev)``                         the outputs vector of an evaluation
 ``step(state, h, z, x, quasi_static, k, rot)`` one trial step: the new State, or raises

@@ -59,14 +59,10 @@ class DofMap:
                                     # or the seat's x / z for a clamp slot
     plate_z: int = -1          # the U-bolt clamp's top plate z (an unknown; -1: rigid clamp)
 
-    def body_dofs(self, body: int) -> np.ndarray:
-        """(3,) the DOFs of a clamp body (``geometry.Mesh.contact_clamp``): 1 the top
-        plate (seat x, plate z, seat rotation), 2 the seat pad (the seat's)."""
-        return np.array([self.seat_x, self.plate_z if body == 1 else self.seat_z, self.seat_theta])
-
     def contact_dofs(self, mesh: Mesh) -> np.ndarray:
         """(n_c, 12) the DOFs of the contacts' four points (``contact._contact_kernel``)."""
-        return contact_dofs(mesh, self.node_dofs, self.body_dofs(1), self.body_dofs(2))
+        return contact_dofs(mesh, self.node_dofs, self.seat_x, self.seat_z, self.seat_theta,
+                            self.plate_z)
 
     @property
     def known(self) -> slice:
@@ -103,10 +99,9 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
         n_node, items, clamp, seat_x_prescribed, bolted)
     scatter_of = clamp_scatter(nxt, slots, seat_x, seat_z)
     plate_z = extra.get((PLATE_Z,), -1)
-    bodies = {body: np.array([seat_x, plate_z if body == 1 else seat_z, seat_theta]) for body in (1, 2)}
     # bandwidth over elements, contacts and the U-bolts (plate z to seat z)
     blocks = [node_dofs[mesh.conn].reshape(mesh.n_elem, 6),
-              contact_dofs(mesh, node_dofs, bodies[1], bodies[2]),
+              contact_dofs(mesh, node_dofs, seat_x, seat_z, seat_theta, plate_z),
               np.array([[plate_z, seat_z]]) if plate_z >= 0 else np.zeros((0, 2), dtype=int)]
     kl, reach = envelope([scatter_of[b] for b in blocks], n_unknown)
     return DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
@@ -116,13 +111,16 @@ def build_dof_map(mesh: Mesh, extra_nodes_X0: np.ndarray, *, seat_x_prescribed: 
                   seat_theta=seat_theta, clamp_slots=slots, scatter_of=scatter_of, plate_z=plate_z)
 
 
-def contact_dofs(mesh: Mesh, node_dofs: np.ndarray, plate: np.ndarray, pad: np.ndarray) -> np.ndarray:
-    """(n_c, 12) DOFs of the contacts' points: their nodes' (``node_dofs``), a clamp
-    body's (``Mesh.contact_nodes`` -1) ``plate`` or ``pad`` (3,) DOFs."""
+def contact_dofs(mesh: Mesh, node_dofs: np.ndarray, seat_x: int, seat_z: int, seat_theta: int,
+                 plate_z: int) -> np.ndarray:
+    """(n_c, 12) DOFs of the contacts' points: their nodes' (``node_dofs``), or a clamp
+    body's (``Mesh.contact_nodes`` -1, ``Mesh.contact_clamp``): the top plate's (seat x,
+    plate z, seat rotation), the seat pad's (the seat's x, z, rotation)."""
     nodes = mesh.contact_nodes
     dofs = node_dofs[np.where(nodes >= 0, nodes, 0)]                      # (n_c, 4, 3)
+    bodies = np.array([[seat_x, plate_z, seat_theta], [seat_x, seat_z, seat_theta]])
     body = np.where(mesh.contact_clamp == 1, 0, 1)
-    dofs = np.where((nodes < 0)[:, :, None], np.stack([plate, pad])[body][:, None, :], dofs)
+    dofs = np.where((nodes < 0)[:, :, None], bodies[body][:, None, :], dofs)
     return dofs.reshape(len(nodes), 12)
 
 

@@ -11,8 +11,9 @@ Every lower leaf's neutral line is parallel to it, offset along the unit normal 
 stack height H_k. Each half-leaf is a chain of elements from the clamp edge (node 0,
 tied to the seat) to its end; with the U-bolt clamp (``mounting.clamp = "u_bolt"``) it
 starts at the centre bolt instead (x = 0, the node shared by the leaf's two halves), with
-``elements_per_half_clamp`` elements over the clamp before the clamp edge. Leaves below the main leaf carry a pad at their ends that
-fills the gap to the leaf above, so that in the free shape the pads just touch.
+``elements_per_half_clamp`` elements over the clamp before the clamp edge. Leaves below
+the main leaf carry a pad at their ends that fills the gap to the leaf above, so that in
+the free shape the pads just touch.
 The eye centre is taken on the main leaf's neutral line at its end (no eye offset).
 
 Contacts (docs/specification.md §4.2): every node of a lower leaf's half outside the
@@ -59,10 +60,10 @@ class Mesh:
     kb: np.ndarray            # (n_elem, 2, 2) bending stiffness, local end rotations -> end moments
     mass_node: np.ndarray     # (n_node,) lumped translational mass (kg)
     inertia_node: np.ndarray  # (n_node,) lumped rotary inertia (kg m²)
-    clamp_nodes: np.ndarray   # (n_half,) node 0 of every half-leaf
+    clamp_nodes: np.ndarray   # (n_half,) node 0 of every half-leaf (rigid clamp; U-bolt clamp: empty)
     tip_nodes: np.ndarray     # (n_leaf, 2) end node of [front, rear] half of every leaf
-    half_nodes: tuple         # per (leaf, side): node indices from clamp to tip
-    half_elems: tuple         # per (leaf, side): element indices from clamp to tip
+    half_nodes: tuple         # per (leaf, side): node indices from clamp (U-bolt: centre) to tip
+    half_elems: tuple         # per (leaf, side): element indices from clamp (U-bolt: centre) to tip
     # contacts: slave point = a lower leaf's top fibre (pad top at its tip) at a node,
     # master = up to two segments of the upper leaf's bottom fibre (module docstring)
     contact_row: np.ndarray       # (n_leaf_c,) the interleaf contact's row in ``leaf_gaps``

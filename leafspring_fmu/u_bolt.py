@@ -1,13 +1,14 @@
-"""The U-bolts of the U-bolt clamp (``mounting.clamp = "u_bolt"``, docs/specification.md §4.3):
+"""The U-bolts of the U-bolt clamp (``mounting.clamp = "u_bolt"``, docs/specification.md §4.4):
 a preloaded axial spring between the top plate and the seat.
 
 The plate's lift w = u_plate,z − u_seat,z (m, the plate moves with the seat's x and
-rotation, ``assembly.DofMap.body_dofs``) stretches the U-bolts: tension
+rotation, ``assembly.contact_dofs``) stretches the U-bolts: tension
 T = P + k·(w − w_P) (``u_bolt_tension``; a clamp whose U-bolts unload completely is
 outside the model's range: T is not limited to ≥ 0). P is the preload, k the legs'
 total axial stiffness and w_P the lift at which the tension is P in the unloaded
-spring: the stack compressed by P alone (``preload_lift``), so that tightening the nuts
-to P is what the design's preload means. The internal force is ∂V/∂u of the potential
+spring (the stack compressed by P alone: estimated by ``preload_compressions``, then
+corrected at the reset, ``beam_structure.BeamStructure.preload_displacements``), so that
+tightening the nuts to P is what the design's preload means. The internal force is ∂V/∂u of the potential
 V = P·(w − w_P) + ½k·(w − w_P)²: +T on the plate's z, −T on the seat's.
 """
 from __future__ import annotations

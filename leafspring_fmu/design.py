@@ -426,11 +426,12 @@ def design_from_dict(doc: dict, source: Optional[str] = None) -> Design:
         fibre = r.choice(gt, path, "fibre", "bottom", FIBRES)
         if leaves and 1 <= leaf_no <= len(leaves) and x == x:
             lf = leaves[leaf_no - 1]
-            half_clamp = geometry.clamp_length / MM / 2
+            u_bolt = mounting.clamp == "u_bolt"      # its leaves run through the clamp
+            start = 0.0 if u_bolt else geometry.clamp_length / MM / 2
             lim = lf.front_length / MM if x >= 0 else lf.rear_length / MM
-            if not (half_clamp <= abs(x) <= lim):
-                p.append(f"{path}.x_mm = {x!r}: allowed |x| in [{half_clamp:g}, {lim:g}] "
-                         f"(outside the clamp, on leaf {leaf_no})")
+            if not (start <= abs(x) <= lim):
+                p.append(f"{path}.x_mm = {x!r}: allowed |x| in [{start:g}, {lim:g}] "
+                         f"({'' if u_bolt else 'outside the clamp, '}on leaf {leaf_no})")
         gauges.append(Gauge(int(leaf_no), x * MM, fibre))
 
     if p:

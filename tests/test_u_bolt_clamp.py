@@ -163,6 +163,21 @@ def test_bad_u_bolt_values_refused(mounting, mesh, message):
         design_from_dict(doc)
 
 
+def test_gauges_inside_the_clamp_only_with_the_u_bolt_clamp():
+    for clamp, ok in (({}, False), (u_bolt(1e4), True)):
+        doc = flat_leaf(clamp, linear_contact(1e4))
+        doc["gauge"] = [{"leaf": 1, "x_mm": 50.0}]
+        if ok:
+            spring = LeafSpring(design_from_dict(doc), quasi_static=True)
+            spring.quasi_static([0.1 * MM], increment=0.1 * MM)
+            field = spring.stress_field().leaf_view(0)        # the bottom fibre at x = 50 mm
+            assert spring.outputs()["gauge"][0] == pytest.approx(
+                np.interp(50 * MM, field["x0"], field["sigma_bottom"]), rel=0.05)
+        else:
+            with pytest.raises(DesignError, match=r"gauge\[1\].x_mm = 50.0: allowed \|x\| in \[100, 500\]"):
+                design_from_dict(doc)
+
+
 def test_u_bolt_needs_a_clamp_length():
     doc = flat_leaf(u_bolt(1e4), linear_contact(1e4))
     doc["geometry"]["clamp_length_mm"] = 0.0

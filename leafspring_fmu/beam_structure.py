@@ -183,8 +183,8 @@ class BeamStructure(CompiledStructure):
     def preload_displacements(self, state):
         """The U-bolt clamp's equilibrium under its preload at z = 0 with the friction
         history of ``state`` (``model.LeafSpring.reset``): u (n_all,) by full Newton
-        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset), frictionless, from the plate and
-        every leaf moved down by the compressions of the interfaces below it
+        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset), frictionless,
+        from the plate and every leaf moved down by the compressions of the interfaces below it
         (``u_bolt.preload_compressions``), inside the clamp by all of it, outside it along
         the deflection 1 − 3s² + 2s³ of a beam clamped at the clamp edge (s = 0) and
         pinned at the eye (s = 1), so that every contact inside the clamp is closed.
@@ -192,7 +192,7 @@ class BeamStructure(CompiledStructure):
         if not self.u_bolt:
             return None
         m, g, c2 = self.mesh, self._preload_compressions, self.design.geometry.clamp_length / 2.0
-        n, kl = self.dofs.n_unknown, self.dofs.kl
+        n = self.dofs.n_unknown
         u = np.zeros(self.dofs.n_all)
         u[self.dofs.plate_z] = self._u_bolt_lift0
         side = np.where(m.X0[:, 0] >= 0.0, 1, -1)

@@ -5,7 +5,7 @@ resisting S increasing). They accept complex arguments (complex-step tangents): 
 branch decision uses the real part, so each branch is analytic in its inputs.
 
 ``elastic_slip``: return mapping of a stiff stick spring k_t. Trial f = f_old + k_t·ΔS;
-stick while |f_trial| <= μ·F_n with μ = μ_s if the contact was sticking, μ_d if it was
+stick while |f_trial| <= μ·F_n > 0 with μ = μ_s if the contact was sticking, μ_d if it was
 slipping (so a slipping contact keeps slipping at μ_d until the slip reverses);
 otherwise slip at |f| = μ_d·F_n. True stick at zero slip rate, rate independent.
 
@@ -26,10 +26,12 @@ MODEL_CODES = {"elastic-slip": ELASTIC_SLIP, "velocity-regularised": VELOCITY_RE
 
 @callee
 def elastic_slip(f_old, dS, F_n, stick_old, mu_s, mu_d, k_t):
-    """Return mapping. Returns (f, stick)."""
+    """Return mapping. Returns (f, stick). Without a friction limit (μ·F_n = 0: no
+    friction, or an open contact) nothing sticks, not even at zero slip, where the
+    tangent would otherwise be the stick spring's."""
     f_trial = f_old + k_t * dS
     limit = (mu_s if stick_old else mu_d) * F_n.real
-    if abs(f_trial.real) <= limit:
+    if limit > 0.0 and abs(f_trial.real) <= limit:
         return f_trial, True
     sign = 1.0 if f_trial.real > 0.0 else -1.0
     return mu_d * F_n * sign, False

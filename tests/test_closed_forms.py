@@ -72,6 +72,20 @@ def test_flat_leaf_small_deflection_rate(clamp_mm):
     assert r.rear_eye_Fz[-1] == pytest.approx(0.5 * r.Fz[-1], rel=1e-4)
 
 
+def test_frictionless_tangent_at_rest_is_the_sliding_one():
+    # A cambered leaf on a frictionless rear slider: at rest (zero slip) the static
+    # tangent must be the rate of the sliding spring, as one small step later and as the
+    # finite difference of Fz over the first step, not that of a slider stuck by the
+    # stick spring (which made it 14 times too stiff).
+    doc = single_leaf_doc({"front_length_mm": FLAT_L / MM, "thickness_centre_mm": FLAT_T / MM},
+                          100.0, 24)
+    doc["geometry"]["camber_mm"] = 60.0
+    r = LeafSpring(design_from_dict(doc)).quasi_static([0.1 * MM], increment=0.05 * MM)
+    first_difference = (r.Fz[1] - r.Fz[0]) / (r.z[1] - r.z[0])
+    assert r.stiffness[0] == pytest.approx(first_difference, rel=1e-3)
+    assert r.stiffness[0] == pytest.approx(r.stiffness[1], rel=1e-3)
+
+
 def elastica_cantilever(delta: float):
     """Inextensible elastica of a cantilever (clamped at s = 0, slope 0) with a vertical,
     direction-fixed end force and no end moment, for tip deflection ``delta`` (fraction

@@ -241,7 +241,8 @@ class LeafSpring:
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        """Back to the free shape at t = 0 with no friction history."""
+        """Back to the free shape at t = 0 with no friction history (a U-bolt clamp: in
+        equilibrium under its preload at z = 0, ``preload_displacements``)."""
         s = self.structure
         n_all, n_c = s.dofs.n_all, s.n_contacts
         zeros = np.zeros(n_all)
@@ -252,6 +253,14 @@ class LeafSpring:
                            slider_stick=True, energy=0.0, pins=np.array([0.0, 0, 0, 0, 1, 1]),
                            dudz=np.zeros(s.dofs.n_unknown), work=np.zeros(3),
                            contact_gap=np.zeros(n_c), contact_damping_f=np.zeros(n_c))
+        preload = s.preload_displacements(self.state)
+        if preload is not None:         # slip is measured from the preloaded spring
+            self.state.u = preload
+            ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
+            self.state.contact_S = ev["contact"].S.copy()
+            if ev["slider"] is not None:
+                self.state.slider_S = float(ev["slider"][1])
+            self.state.pins[2:4] = ev["raw"].pin_S
         ev = s.evaluate(self.state.u, self.state.v, self.state, 1.0)
         self.state.contact_S = ev["contact"].S.copy()
         before = copy.copy(self.state)

@@ -446,8 +446,6 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     out = carried_part(carried, layout, C_OUTPUTS)
     out[out.shape[0] + B_SUBSTEPS] = m
     stiffness = static_stiffness(start[0], h / m, system, before, iz) if with_stiffness else np.nan
-    if m == 1:
-        before = history                    # the input arrays: handed back to Python for free
     return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv, jac.have,
                       unchanged_or(stick, new.stick), elem,
                       unchanged_or(slider, new.slider), stiffness, m, before, h / m)

@@ -1,7 +1,8 @@
 """How many sub-steps a dynamic step needs (docs/time_step.md).
 
 A dynamic step of size h is taken whole first. It is taken again as m equal sub-steps
-(the seat ramping linearly across them, as across the step) when
+(the seat ramping linearly across them, as across the step), in the same compiled call
+(``step_kernel.advance``), when
 
 - a transition happened in it: a contact or the rear slider changed between stick and
   slip, or a contact opened or closed. The friction force jumps there by (μs − μd)·F_n

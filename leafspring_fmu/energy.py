@@ -248,10 +248,12 @@ def kinetic_energy(mass, v, n):
 
 
 @callee
-def strain_energy(ev, u, system, contact_f, slider_f, friction_code):
+def strain_energy(ev, u, system, contact_f, slider, friction_code):
     """Strain energy (J) of the evaluation ``ev`` at u with the committed stick forces
-    contact_f (n_c,) and slider_f (N): leaves, link, contact penalty, stick springs (the
-    elastic-slip law's), slider penalty. Returns (V, the contacts' damping forces (n_c,))."""
+    contact_f (n_c,) and those of the slider and the shackle pins (``slider``: the
+    ``records.History.slider`` vector, forces at [0] and [3:5]): leaves, link, contact
+    penalty, stick springs (the elastic-slip law's), slider penalty. Returns (V, the
+    contacts' damping forces (n_c,))."""
     V = section_energy(system.leaves, ev.local, ev.local)
     link = system.link
     if link.dofs.shape[0] > 0:
@@ -267,7 +269,8 @@ def strain_energy(ev, u, system, contact_f, slider_f, friction_code):
     V += V_c
     if friction_code == 0:                       # elastic slip: the stick springs' energy
         k_t = system.law.stick_stiffness
-        V += (np.dot(contact_f, contact_f) + slider_f * slider_f) / (2.0 * k_t)
+        stick_forces = slider[0] * slider[0] + slider[3] * slider[3] + slider[4] * slider[4]
+        V += (np.dot(contact_f, contact_f) + stick_forces) / (2.0 * k_t)
     sdofs = system.slider.dofs
     if sdofs.shape[0] > 0:
         V += 0.5 * SLIDER_PENALTY * u[sdofs[1]] ** 2

@@ -245,11 +245,12 @@ def balance_outputs(out, work, T, V, substeps):
 
 
 @kernel
-def state_energies(ev, u, v, system, mass, contact_f, slider_f):
+def state_energies(ev, u, v, system, mass, contact_f, slider):
     """(kinetic, strain energy (J), contact damping forces (n_c,), the leaves' strain
-    rates) of the evaluation ``ev`` at (u, v) with the committed stick forces
+    rates) of the evaluation ``ev`` at (u, v) with the committed stick forces of the
+    contacts and of the slider and pins (``slider``: ``records.History.slider``)
     (``energy.strain_energy``, ``energy.strain_rates``)."""
-    V, F_d = strain_energy(ev, u, system, contact_f, slider_f, system.friction_code)
+    V, F_d = strain_energy(ev, u, system, contact_f, slider, system.friction_code)
     return kinetic_energy(mass, v, system.n), V, F_d, strain_rates(system.leaves, u, v)
 
 
@@ -342,7 +343,7 @@ def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_st
     write_outputs(ev, u, energy, spec, out)
     # the energy balance (``energy``): each term from its own expression
     W_in, D = step_work(control, u0, v0, a0, f0, u, v, a, ev.R, n, quasi_static)
-    V, F_d = strain_energy(ev, u, system, new.f, new.slider[0], system.friction_code)
+    V, F_d = strain_energy(ev, u, system, new.f, new.slider, system.friction_code)
     rates = carried_part(carried, layout, C_RATES).reshape(ev.local.shape)
     W_d = 0.0
     if not quasi_static:

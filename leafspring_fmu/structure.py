@@ -252,7 +252,8 @@ class CompiledStructure:
         """(kinetic, strain energy (J), the contacts' damping forces (n_c,), the leaves'
         strain rates) of the evaluation ``ev`` at ``state`` (``energy.py``)."""
         return state_energies(ev["raw"], state.u, state.v, self._system(state),
-                              self._control[False].mass, state.contact_f, state.slider_f)
+                              self._control[False].mass, state.contact_f,
+                              history_arrays(state).slider)
 
     def static_stiffness(self, u, before, h) -> float:
         """dFz/dz at u after a step of size h from the friction history ``before``."""

@@ -94,3 +94,21 @@ def test_shackle_link_strain_energy_takes_the_seat_work_without_friction():
     r = spring.quasi_static([0.08], increment=2e-3)
     assert r.energy_dissipated[-1] == 0.0
     assert r.energy_strain[-1] == pytest.approx(r.energy_input[-1], rel=1e-3)
+
+
+def test_shackle_pin_friction_stick_springs_count_as_strain_energy():
+    # the shackle link with pin friction (20 mm pins), loaded, unloaded and loaded again:
+    # the seat work = strain energy + friction work. The pins' stick springs hold
+    # f²/(2k_t) of the strain energy (0.147 J here, 1.4e-4 of the input work); left out,
+    # the balance missed by exactly that.
+    from dataclasses import replace
+    base = LeafSpring("taper-4leaf").design
+    design = replace(base, mounting=replace(base.mounting, rear="shackle", shackle_length=0.12,
+                                            pin_radius=0.02))
+    spring = LeafSpring(design)
+    r = spring.quasi_static([0.05, 0.04, 0.06], increment=1e-3)
+    pins = spring.state.pins
+    pin_stick_energy = (pins[0] ** 2 + pins[1] ** 2) / (2.0 * design.friction.stick_stiffness)
+    W = r.energy_input[-1]
+    assert pin_stick_energy > 5e-5 * W            # the pins stick and their springs are loaded
+    assert r.energy_strain[-1] + r.energy_dissipated[-1] == pytest.approx(W, rel=2e-5)

@@ -32,6 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("fmu2slave_no_free", "fmu2slave_free_instance", "fmu2slave_free_library",
          "simulate_fmu", "c_host", "libcosim", "vehicle_demo")
+KERNEL_CACHE_VARIABLES = ("XDG_CACHE_HOME", "LEAFSPRING_FMU_CACHE_DIR")   # the C host's too
 
 FMU2SLAVE = '''
 import sys
@@ -121,7 +122,8 @@ def command(case: str, fmu: dict) -> tuple[list[str], dict]:
     if case == "c_host":
         return ([str(fmu["host"]), str(fmu["binary"]), (fmu["unpacked"] / "resources").as_uri(),
                  fmu["guid"], fmu["vr"]["z"], fmu["vr"]["Fz"], "0.02", "3"],
-                {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/")})
+                {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/"),   # no Python variables
+                 **{k: os.environ[k] for k in KERNEL_CACHE_VARIABLES if k in os.environ}})
     if case == "vehicle_demo":
         return ([sys.executable, "-m", "vehicle_demo", "--out", str(fmu["folder"] / "vehicle_demo_out")],
                 python_env)

@@ -773,7 +773,9 @@ def test_docs_c_host_without_python_of_its_own(fmu, tmp_path):
     path, md, unzipdir = fmu
     vr = {v.name: v.valueReference for v in md.modelVariables}
     binary = Path(unzipdir) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/")}   # no Python variables
+    kernel_cache = {k: os.environ[k] for k in ("XDG_CACHE_HOME", "LEAFSPRING_FMU_CACHE_DIR")
+                    if k in os.environ}                                 # the run's, as its build's
+    env = {"PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/"), **kernel_cache}   # no Python variables
     run = subprocess.run([str(tmp_path / "host"), str(binary), Path(unzipdir, "resources").as_uri(),
                           md.guid, str(vr["z"]), str(vr["Fz"]), "0.02", "3"],
                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)

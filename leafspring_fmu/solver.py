@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import llvmlite.binding as llvm
 import numpy as np
-from numba import types, uint64
+from numba import config, types, uint64
 from numba.extending import get_cython_function_address
 
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
@@ -174,7 +174,10 @@ PIVOT_FLOOR = 1e-13     # smallest pivot of the LU without pivoting, relative to
 
 # The profile LU and its solves index the band as a flat vector with unsigned offsets:
 # numba checks every signed index for wrap-around (negative indices), which keeps LLVM
-# from vectorising these short inner loops (3x slower).
+# from vectorising these short inner loops (3x slower). Run as Python (NUMBA_DISABLE_JIT)
+# they index with ints: numba's uint64() there is a call of ~10 µs, 80 % of such a run.
+if config.DISABLE_JIT:
+    uint64 = int
 @callee
 def profile_factor(ab, kl, ku, reach):
     """In-place LU without pivoting of the band ``ab`` (n, kl+ku+1) (the storage of

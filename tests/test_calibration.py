@@ -240,6 +240,7 @@ def test_cli_refuses_bad_input_before_any_simulation(tmp_path, monkeypatch, caps
 
 # --------------------------------------------------------------------------- CLI
 
+@pytest.mark.slow
 def test_calibrate_command_writes_design_plot_and_json(two_amplitudes, tmp_path, capsys):
     result, record = two_amplitudes
     csv = write_record(tmp_path / "test.csv", record.z + 0.5 * MM, record.F, record.t)

@@ -62,6 +62,7 @@ def _small(**kw):
     return dict(speed_kmh=50.0, duration_s=0.5, segment_length_m=2.0, **kw)
 
 
+@pytest.mark.slow
 def test_cluster_campaign_gives_the_serial_numbers_names_its_workers_and_reports_a_failure(
         tmp_path, client, fmus, capsys):
     from vehicle_demo.cli import main

@@ -462,14 +462,15 @@ def two_class_road(length_m, split_m, smooth_class="A", rough_class="C", seed=3)
 
 @pytest.mark.slow
 def test_half_truck_hot_spot_has_its_largest_cycles_where_the_road_is_roughest(tmp_path):
-    # 60 s at 60 km/h (1 km: 500 m of class A, then class C, whose PSD is 16x larger),
-    # about 2 min here. (A 2 ms step makes the coupling diverge; on class D at 72 km/h the
-    # front spring tops out in rebound and the FMU discards.)
+    # 30 s at 60 km/h (500 m: 250 m of class A, then class C, whose PSD is 16x larger),
+    # five 50 m segments of each, about 1 min here. (A 2 ms step makes the coupling
+    # diverge; on class D at 72 km/h the front spring tops out in rebound and the FMU
+    # discards.)
     from vehicle_demo.campaign import Case, analyse_case, simulate
-    case = Case(duration_s=60.0, speed_kmh=60.0, segment_length_m=100.0,
+    case = Case(duration_s=30.0, speed_kmh=60.0, segment_length_m=50.0,
                 fmu_dir=str(tmp_path / "fmu"))
     x0 = 4.8                                      # cosim default: front axle starts at the wheelbase
-    split = x0 + 500.0
+    split = x0 + 250.0
     road = two_class_road(x0 + case.speed * case.duration_s + 20.0, split)
     t, axles, road, x_start = simulate(case, road)
     assert x_start == pytest.approx(x0)

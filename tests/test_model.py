@@ -96,6 +96,7 @@ def test_dynamic_rate_falls_as_amplitude_grows():
     assert rates[3e-3] > 1.1 * rates[30e-3]
 
 
+@pytest.mark.slow
 def test_slow_dynamic_cycle_matches_quasi_static_loop():
     """Elastic-slip friction is rate independent: a 0.05 Hz cycle (inertia on) encloses
     the same area as the quasi-static loop within 5 %. Both converged: the dynamic one

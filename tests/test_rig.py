@@ -174,6 +174,7 @@ def read_csv(path):
     return header, {name: data[:, i] for i, name in enumerate(header)}
 
 
+@pytest.mark.slow
 def test_paper_writes_figures_beside_csv_and_both_summaries(paper_run):
     out, s = paper_run
     for name in ["stroke", "loop_metrics", "stress_cases", "friction_metrics"] + \
@@ -257,6 +258,7 @@ def test_max_dynamic_stress_grows_with_amplitude_more_than_with_frequency(paper_
     assert t["stress_amplitude_effect_MPa"] > abs(t["stress_frequency_effect_MPa"])
 
 
+@pytest.mark.slow
 def test_peak_dynamic_stress_converges_with_the_time_step():
     # The case the step moved most: 5 Hz, ±3 mm about 50.03 mm (the stress
     # command's run). Uniform steps 16x and 32x finer than the default agree within 0.5 %

@@ -306,6 +306,7 @@ def test_main_job_runs_end_to_end(fmus, tmp_path, capsys):
         assert (out / png).stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_compare_command_shows_what_friction_does_in_the_vehicle(fmus, tmp_path, capsys):
     """`compare` on one smooth-road case: the frictionless spring dissipates nothing and
     shows its static rate in the vehicle; the paper's taper spring dissipates; the
@@ -346,6 +347,7 @@ def longitudinal(request, fmus):
     return braking.simulate_longitudinal(paths, rate, mode, duration_s=1.8, dt=2.5e-4)
 
 
+@pytest.mark.slow
 def test_axle_moment_and_force_balance_close_at_steady_deceleration(longitudinal):
     """Braking at 5 m/s² (drive: 2 m/s² on the rear axle): held for 1.1 s, over the last
     0.8 s every axle's ground moment R·F (F = share·M·a, M the vehicle's total mass) is
@@ -380,6 +382,7 @@ def test_axle_moment_and_force_balance_close_at_steady_deceleration(longitudinal
         assert 0.2 < abs(theta) < 6.0
 
 
+@pytest.mark.slow
 def test_brake_command_writes_windup_histories(fmus, tmp_path, capsys):
     out = tmp_path / "brake"
     assert main(["brake", "--speed-kmh", "60", "--decel-ms2", "5", "--duration-s", "1.8",

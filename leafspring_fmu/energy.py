@@ -29,8 +29,9 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import overload
 
+from .assembly import RESIDUAL_ONLY
 from .beam import corotational
-from .jit import callee, kernel
+from .jit import callee
 from .joints import SLIDER_PENALTY
 from .records import BeamLeaves, ModalLeaves
 from .solid.corotated import COMPLEX_STEP, _half_force
@@ -240,7 +241,7 @@ def mass_product(mass, x, n):
     return y
 
 
-@kernel
+@callee
 def kinetic_energy(mass, v, n):
     """½ vᵀMv of the unknowns (J)."""
     Mv = mass_product(mass, v, n)
@@ -262,8 +263,9 @@ def strain_energy(ev, u, system, contact_f, slider, friction_code):
         for e in range(m):
             for j in range(6):
                 Ul[e, j] = u[link.dofs[e, j]]
+        still = np.zeros_like(Ul)        # as ``assemble_system``'s link: one signature
         _, _, fl, _ = corotational(link.X0a, link.X0b, Ul[:, :3], Ul[:, 3:], link.EA, link.kb,
-                                   np.zeros((m, 3)), np.zeros((m, 3)), 0.0, 0.0, False)
+                                   still[:, :3], still[:, 3:], 0.0, 0.0, RESIDUAL_ONLY)
         V += _beam_section_energy(link, fl, fl)
     V_c, F_d = contact_normal(ev.gap, ev.F_n, system.law)
     V += V_c

@@ -13,14 +13,14 @@ from __future__ import annotations
 import numpy as np
 
 from .friction import friction_force
-from .jit import kernel
+from .jit import callee
 from .records import Bushings
 
 SLIDER_PENALTY = 1e11           # N/m: 0.15 µm of play at 15 kN
 SHACKLE_AXIAL_STIFFNESS = 1e10  # N (EA of the link)
 
 
-@kernel
+@callee
 def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t,
            vz=0.0, beta_d=0.0, c_factor=0.0, penalty=SLIDER_PENALTY):
     """Slider forces at the rear eye displacement (ux, uz) and vertical velocity vz; the
@@ -47,7 +47,7 @@ def slider(ux, uz, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t
     return f, K, f_t0, ux, stick0, N0
 
 
-@kernel
+@callee
 def shackle_pins(ue, X0a, X0b, EA, f_old, S_old, stick_old, mu_s, mu_d, model, k_t, dt, v_s, v_t,
                  radius):
     """Coulomb friction in the shackle link's two pins (0: the eye's, 1: the frame's), each

@@ -347,7 +347,7 @@ def take_step(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_st
     rates = carried_part(carried, layout, C_RATES).reshape(ev.local.shape)
     W_d = 0.0
     if not quasi_static:
-        rates[:, :] = strain_rates(system.leaves, u, v)
+        copy_into(carried_part(carried, layout, C_RATES), strain_rates(system.leaves, u, v).ravel())
         W_d = damping_work(system, local0.reshape(ev.local.shape), ev.local,
                            rates0.reshape(ev.local.shape), rates, u0, u, v0, v, gap0, ev.gap,
                            damping_f0, F_d)

@@ -287,8 +287,19 @@ def test_the_model_runs_with_numbas_jit_disabled_as_compiled():
                          text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     fz, stiffness = map(float, run.stdout.split())
-    s = LeafSpring("taper-4leaf")
-    s.quasi_static([0.0, 0.02], increment=0.01)
-    out = s.step(1e-3, 0.0201, stiffness=True)
-    assert 0.0 < out["Fz"] and fz == pytest.approx(out["Fz"], rel=1e-10)
+
+    def compiled(target):
+        s = LeafSpring("taper-4leaf")
+        s.quasi_static([0.0, target], increment=0.01)
+        return s.step(1e-3, 0.0201, stiffness=True)
+
+    out = compiled(0.02)
+    # The compiled model's own round-off floor, measured: moving the preload by a few ulp
+    # (physically 1e-13 N) re-rounds every operation and moves Fz by ~1e-10 of it (the
+    # stiff contacts amplify round-off); evaluation in another order, as the interpreted
+    # kernels do, may differ by as much. A model that differs differs by far more.
+    noise = max(abs(compiled(0.02 * (1.0 + e))["Fz"] - out["Fz"])
+                for e in (-3e-15, -1e-15, 1e-15, 2e-15, 3e-15))
+    assert 0.0 < out["Fz"] and noise < 1e-8 * out["Fz"]
+    assert abs(fz - out["Fz"]) <= 3.0 * noise + 4.0 * np.spacing(out["Fz"]), (fz, out["Fz"], noise)
     assert stiffness == pytest.approx(out["stiffness"], rel=1e-7)

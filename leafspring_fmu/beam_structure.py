@@ -59,7 +59,6 @@ class BeamStructure(CompiledStructure):
         # each contact keeps its master window (one or two segments, ``geometry``); the
         # kernel picks the segment, so the compiled system never changes in a run
         self.contact_elem0 = mesh.contact_elems[:, 0].copy()
-        self.cand_lo = self.cand_hi = self.contact_elem0
         self.dofs = build_dof_map(mesh, self._extra_X0, seat_x_prescribed=self.seat_x_prescribed,
                                   rear_fixed_z=not self.shackle, contact_nodes=mesh.contact_nodes,
                                   front_frame=(self._frame_node["front"] if fb.radial is not None

@@ -350,7 +350,7 @@ class LeafSpring:
             return problems
         s = self.structure
         for name in ("contact_elem", "tangent.contact_elem"):
-            problems += range_problems(name, arrays[name], s.cand_lo, s.cand_hi,
+            problems += range_problems(name, arrays[name], s.contact_elem0, s.contact_elem0,
                                        "the contact's master elements")
         if arrays["has_jacobian"]:
             problems += s.pivot_problems(arrays["jacobian.piv"])

@@ -10,7 +10,7 @@ results. The interface a back end supplies (docs/architecture.md has the whole p
 ``fidelity``, ``design``, ``dofs``, ``asm``    its name, design, DOF map, band assembler
 ``output_layout``                              ``outputs.OutputLayout`` of its outputs
 ``n_contacts``, ``contact_elem0``,             the contacts, the master element each
-``cand_lo``, ``cand_hi``, ``friction_code``    starts on and may move within, the law
+``friction_code``                              keeps (its window, ``geometry``), the law
 ``jacobian_key_prefix``                        tags the kept Jacobian of this back end
 ``set_laws(design)``                           friction or contact parameters changed
 ``preload_displacements(state)``               u of a preloaded clamp's equilibrium at
@@ -220,7 +220,7 @@ class CompiledStructure:
     step (``step_kernel.advance``: predictor, Newton, friction commit and outputs of the
     step and of its sub-steps), the rig loop (``step_kernel.run``), the static stiffness
     and the kept Jacobian's arrays, all on the ``records`` a back end builds. A subclass sets
-    ``dofs``, ``asm``, ``n_contacts``, ``cand_lo``, ``cand_hi``, ``friction_code``,
+    ``dofs``, ``asm``, ``n_contacts``, ``contact_elem0``, ``friction_code``,
     ``has_slider``, ``_control`` (``controls``), ``_layout`` (``step_kernel.CarriedLayout``),
     ``_output_spec``, ``_no_factors`` and supplies ``_system(state)`` and
     ``_constants(state)`` (the ``records.System`` and ``step_kernel.StepConstants`` for

@@ -340,7 +340,6 @@ class ModalStructure(CompiledStructure):
         # every contact stays on its one flat master patch (element 0 of its dummy part)
         self.n_contacts = len(self._c_X0)
         self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
-        self.cand_lo = self.cand_hi = self.contact_elem0
         d_ = self.dofs
         pivot = d_.node_dofs[self._pivot][:2] if self.shackle else (-1, -1)
         support = np.array([d_.seat_z, d_.seat_x, self.seat_x_prescribed, *d_.front_eye,

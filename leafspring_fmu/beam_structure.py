@@ -11,6 +11,7 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 from . import joints
 from .assembly import BandedAssembler, build_dof_map
@@ -226,20 +227,15 @@ class BeamStructure(CompiledStructure):
 
     def _equilibrium(self, u, state):
         """The static equilibrium at u's prescribed DOFs (u (n_all,) the start, changed)
-        by full Newton iterations with a dense solve (``preload_displacements``)."""
+        by full Newton iterations with banded solves (``preload_displacements``)."""
         n, kl = self.dofs.n_unknown, self.dofs.kl
-        rows, cols = np.meshgrid(np.arange(2 * kl + 1), np.arange(n), indexing="ij")
-        i = rows - kl + cols                               # band row r of column j: A[kl + i − j, j]
-        inside = (i >= 0) & (i < n)
         tolerance = PRELOAD_TOLERANCE * self._control[True].force_floor
         for _ in range(PRELOAD_NEWTON):
             ev = self.evaluate(u, np.zeros_like(u), state, 1.0)
             R = ev["R"][:n]
             if np.max(np.abs(R)) <= tolerance:
                 return u
-            K = np.zeros((n, n))
-            K[i[inside], cols[inside]] = ev["band"][rows[inside], cols[inside]]
-            u[:n] -= np.linalg.solve(K, R)
+            u[:n] -= solve_banded((kl, kl), ev["band"], R)   # band (2kl + 1, n): A[kl + i − j, j]
         raise ConvergenceError(f"U-bolt clamp: no equilibrium under the preload "
                                f"{self.design.mounting.u_bolt_preload:g} N in {PRELOAD_NEWTON} "
                                f"Newton iterations (residual {np.max(np.abs(R)):.3g} N)")
@@ -253,7 +249,7 @@ class BeamStructure(CompiledStructure):
         ev = self.evaluate(state.u, state.v, state, 1.0)
         F_n, body = ev["contact"].F_n, self.mesh.contact_clamp
         system = self._system(state)
-        return {"u_bolt": u_bolt_tension(system.clamp, state.u),
+        return {"u_bolt": float(u_bolt_tension(system.clamp, state.u)),
                 "plate": float(F_n[body == 1].sum()), "seat_pad": float(F_n[body == 2].sum())}
 
     @property

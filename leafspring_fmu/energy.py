@@ -233,6 +233,10 @@ def mass_product(mass, x, n):
     """M·x of the unknowns (n,) with the mass rows of ``records.Control``."""
     y = np.zeros(n)
     km = mass.shape[1] // 2
+    if km == 0:                                  # lumped (the beam)
+        for i in range(n):
+            y[i] = mass[i, 0] * x[i]
+        return y
     for i in range(n):
         t = 0.0
         for j in range(max(0, km - i), min(2 * km + 1, n + km - i)):

@@ -74,10 +74,13 @@ def dynamic_residual(mass, a, a0, R, f0, alpha_m, alpha_f, n):
     norm = 0.0
     km = mass.shape[1] // 2
     for i in range(n):
-        inertia = 0.0
-        for j in range(max(0, km - i), min(2 * km + 1, n + km - i)):
-            col = i + j - km
-            inertia += mass[i, j] * ((1.0 - alpha_m) * a[col] + alpha_m * a0[col])
+        if km == 0:         # lumped (the beam): no inner loop, a quarter of the time
+            inertia = mass[i, 0] * ((1.0 - alpha_m) * a[i] + alpha_m * a0[i])
+        else:
+            inertia = 0.0
+            for j in range(max(0, km - i), min(2 * km + 1, n + km - i)):
+                col = i + j - km
+                inertia += mass[i, j] * ((1.0 - alpha_m) * a[col] + alpha_m * a0[col])
         r = inertia + (1.0 - alpha_f) * R[i] + alpha_f * f0[i]
         res[i] = r
         if not abs(r) <= norm:          # also catches NaN

@@ -15,7 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import callee
+from .jit import callee, inlined
+
+
+@inlined
+def u_bolt_tension(clamp, u):
+    """The U-bolts' total tension T = P + k·(w − w_P) (N) at u (n_all,) (``records.Clamp``
+    with U-bolts; compiled callers inline it, Python calls it as a kernel of its own)."""
+    return clamp.preload + clamp.rate * (u[clamp.bolt[0]] - u[clamp.bolt[1]] - clamp.lift0)
 
 
 @callee
@@ -23,7 +30,7 @@ def u_bolt_forces(clamp, u):
     """Forces (1, 2) and tangent (1, 2, 2) of the U-bolts (``records.Clamp``) on
     [plate z, seat z] at u (n_all,)."""
     k = clamp.rate
-    T = clamp.preload + k * (u[clamp.bolt[0]] - u[clamp.bolt[1]] - clamp.lift0)
+    T = u_bolt_tension(clamp, u)
     f = np.empty((1, 2))
     f[0, 0] = T
     f[0, 1] = -T
@@ -42,11 +49,6 @@ def u_bolt_energy(clamp, u):
         return 0.0
     s = u[clamp.bolt[0]] - u[clamp.bolt[1]] - clamp.lift0
     return clamp.preload * s + 0.5 * clamp.rate * s * s
-
-
-def u_bolt_tension(clamp, u) -> float:
-    """The U-bolts' total tension T (N) at u (n_all,)."""
-    return float(clamp.preload + clamp.rate * (u[clamp.bolt[0]] - u[clamp.bolt[1]] - clamp.lift0))
 
 
 def preload_compressions(mesh, law, preload: float, half_clamp: float) -> dict:

@@ -364,6 +364,64 @@ def test_two_designs_and_two_instances_in_one_process_stay_independent(fmu, tmp_
     assert refs["b"].Fz[0] > 1.1 * refs["a"].Fz[0]      # the thicker spring is stiffer
 
 
+def u_bolt_design(tmp_path: Path) -> Path:
+    """taper-4leaf with the U-bolt clamp (100 kN preload) instead of the rigid clamp."""
+    text = design_path("taper-4leaf").read_text()
+    text = text.replace('name = "taper-4leaf"', 'name = "taper-4leaf-u-bolt"')
+    text = text.replace('rear = "slider"', 'rear = "slider"\nclamp = "u_bolt"\n'
+                        'u_bolt_preload_N = 1.0e5')
+    path = tmp_path / "taper-4leaf-u-bolt.toml"
+    path.write_text(text)
+    return path
+
+
+def test_u_bolt_clamp_fmu_reproduces_dynamic_and_restores_its_state(tmp_path):
+    """A U-bolt design's FMU: initialization from the preloaded clamp's equilibrium, a
+    dynamic run and its stiffness equal the API's (1e-6), and a saved state, also
+    serialized into a fresh instance, restores the plate and the preload exactly (the
+    next steps bit-identical)."""
+    design = u_bolt_design(tmp_path)
+    built = build_fmu(design, tmp_path / "u-bolt.fmu")
+    md = read_model_description(str(built))
+    assert any(v.name == "Fz" for v in md.modelVariables)
+    t, z = sine_path(z0=0.03, amplitude=3e-3, frequency=5.0, n=12)
+    ref = dynamic_reference(design, t, z)
+    rigid = LeafSpring("taper-4leaf").quasi_static([0.0, z[0]]).Fz[-1]
+    assert ref.Fz[0] < 0.95 * rigid                  # the clamp's compliance is there
+    inst = Instance((built, md, extract(str(built), unzipdir=str(tmp_path / "x"))), "u")
+    inst.initialize({"z": z[0]})
+    rows = [inst.get()]
+    for k in range(1, 7):
+        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
+        rows.append(inst.get())
+    saved = inst.fmu.getFMUstate()
+    for k in range(7, len(t)):
+        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
+        rows.append(inst.get())
+    rows = np.array(rows)
+    for j, name in enumerate(OUTPUTS):
+        assert_close(rows[:, j], reference(ref, name))
+    inst.fmu.setFMUstate(saved)
+    inst.t = t[6]
+    again = []
+    for k in range(7, len(t)):
+        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
+        again.append(inst.get())
+    assert np.array_equal(np.array(again), rows[7:])
+    fresh = Instance((built, md, extract(str(built), unzipdir=str(tmp_path / "y"))), "fresh")
+    fresh.initialize({"z": 0.0})
+    fresh.fmu.setFMUstate(fresh.fmu.deSerializeFMUstate(inst.fmu.serializeFMUstate(saved)))
+    fresh.t = t[6]
+    other = []
+    for k in range(7, len(t)):
+        assert fresh.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
+        other.append(fresh.get())
+    assert np.array_equal(np.array(other), rows[7:])
+    inst.fmu.freeFMUstate(saved)
+    inst.free()
+    fresh.free()
+
+
 # ---------------------------------------------------------------- FMU state
 
 def test_state_round_trip_and_serialization_are_exact(fmu):

@@ -1,5 +1,7 @@
-"""How long the FMU takes to start in a fresh Python: cold (empty kernel cache), warm in a
-new unpack folder, warm in a folder used before — through ``fmpy.simulate_fmu`` (which
+"""How long the FMU takes to start in a fresh Python: cold (empty kernel cache, an FMU
+without usable kernels of its own, as one built on a machine with another CPU), with an
+empty cache but the kernels the FMU carries (built on a machine like this one), warm in
+a new unpack folder, warm in a folder used before — through ``fmpy.simulate_fmu`` (which
 unpacks into a new temporary folder at every call) and through ``FMU2Slave`` — and the
 compile time of each kernel on the cold start; prints JSON.
 
@@ -19,10 +21,11 @@ import subprocess
 import sys
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 from leafspring_fmu import build_fmu
-from leafspring_fmu.kernel_cache import CACHE_DIR_VARIABLE
+from leafspring_fmu.kernel_cache import CACHE_DIR_VARIABLE, CARRIED_FOLDER
 
 SIMULATE = '''
 import sys
@@ -88,6 +91,16 @@ def run(script, args, env) -> tuple[float, dict]:
     return wall, (json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {})
 
 
+def without_carried_kernels(fmu: Path, dest: Path) -> Path:
+    """A copy of ``fmu`` without the kernels its build compiled (resources/kernels): what
+    an FMU built on a machine with another CPU is on this one."""
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as copy:
+        for item in source.infolist():
+            if not item.filename.startswith(f"resources/{CARRIED_FOLDER}/"):
+                copy.writestr(item, source.read(item))
+    return dest
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--design", default="taper-4leaf")
@@ -102,11 +115,17 @@ def main() -> None:
         fmu = build_fmu(args.design, tmp / "bench.fmu")          # fills the warm cache
         result["build_with_warmup_s"] = time.perf_counter() - start
 
-        wall, cold = run(SLAVE, [fmu, tmp / "cold_folder"], cold_env)
+        result["carried_kernels_empty_cache_fmu2slave_s"] = run(
+            SLAVE, [fmu, tmp / "seeded_folder"],
+            {**os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_seeded")})[0]
+        result["carried_kernels_empty_cache_simulate_fmu_s"] = run(SIMULATE, [fmu], {
+            **os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_seeded_2")})[0]
+        elsewhere = without_carried_kernels(fmu, tmp / "built_elsewhere.fmu")
+        wall, cold = run(SLAVE, [elsewhere, tmp / "cold_folder"], cold_env)
         result["cold_fmu2slave_s"] = wall
         result["cold_instantiate_to_initialized_s"] = cold["instantiate_to_initialized_s"]
         result["cold_compile_s_per_kernel"] = cold["compile_s"]
-        result["cold_simulate_fmu_s"] = run(SIMULATE, [fmu], {
+        result["cold_simulate_fmu_s"] = run(SIMULATE, [elsewhere], {
             **os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_2")})[0]
 
         new_folder = [run(SLAVE, [fmu, tmp / f"new_{k}"], warm_env)[0] for k in range(args.repeat)]

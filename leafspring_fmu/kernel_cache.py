@@ -16,6 +16,9 @@ package folders are kept (least recently used go first). An unreadable entry (tr
 corrupt) is logged and compiled again; an unwritable cache folder makes the kernels
 compile in memory, with one logged warning. ``compile_lock`` lets the first of several
 processes that start at once compile while the others wait and then load its entries.
+An FMU carries its package's entries compiled at build time (``CARRIED_FOLDER``), and
+``seed`` copies them into an empty cache: on a machine with the build machine's CPU and
+numba the FMU then starts without compiling.
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLoca
 from .source_closure import import_closure
 
 CACHE_DIR_VARIABLE = "LEAFSPRING_FMU_CACHE_DIR"
+CARRIED_FOLDER = "kernels"     # an FMU's resources/kernels/: its entries of the build machine
 KEEP_PACKAGES = 8              # package folders (code versions) kept per cache root
 LOCK_TIMEOUT_S = 900.0         # longest wait for another process's compile
 LOCK_FILE = ".compile.lock"
@@ -160,6 +164,48 @@ def _problem(message: str) -> None:
 def _problem_once(message: str) -> None:
     if message not in problems:
         _problem(message)
+
+
+def entry_files(folder: Path) -> dict:
+    """The cache entries under ``folder`` (a package's cache folder, or an FMU's
+    resources/kernels): {kernel: [its index and data files, relative paths]}, a kernel
+    being numba's file stem ("assembly.assemble_system-391"); {} if there is no folder."""
+    entries = {}
+    for path in sorted(Path(folder).rglob("*.nb[ic]")):
+        relative = path.relative_to(folder)
+        stem = relative.as_posix().rsplit(".py", 1)[0]
+        entries.setdefault(stem, []).append(relative)
+    return entries
+
+
+def seed(package_dir: Path, carried: Path) -> int:
+    """Copy the cache entries an FMU carries (``carried``: its resources/kernels folder,
+    filled at build time) into the package's cache folder, for each kernel that has no
+    file there yet (data files first, the index last, so that no reader sees an index
+    without its data); returns how many kernels were seeded. numba keys every entry by
+    the CPU and its own version: on another CPU the carried ones are never used and the
+    kernels compile beside them. Never raises: a problem is logged and kernels compile."""
+    carried = Path(carried)
+    if not carried.is_dir():
+        return 0
+    folder = package_cache_dir(Path(package_dir))
+    present = entry_files(folder)
+    seeded = 0
+    try:
+        for kernel, files in entry_files(carried).items():
+            if kernel in present:
+                continue
+            for relative in sorted(files, key=lambda f: f.suffix == ".nbi"):
+                target = folder / relative
+                target.parent.mkdir(parents=True, exist_ok=True)
+                partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
+                shutil.copyfile(carried / relative, partial)
+                os.replace(partial, target)
+            seeded += 1
+    except OSError as exc:
+        _problem_once(f"the FMU's compiled kernels could not be copied into {folder} ({exc}); "
+                      "the rest compile")
+    return seeded
 
 
 @contextlib.contextmanager

@@ -4,6 +4,7 @@ and an independent C++ co-simulation engine (libcosim)."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -420,6 +421,68 @@ def test_u_bolt_clamp_fmu_reproduces_dynamic_and_restores_its_state(tmp_path):
     inst.fmu.freeFMUstate(saved)
     inst.free()
     fresh.free()
+
+
+FIRST_STEP = textwrap.dedent("""
+    import sys
+    from fmpy import read_model_description
+    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+    unzipdir = sys.argv[1]
+    md = read_model_description(unzipdir)
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda e, i, s, c, m: print("LOG", m.decode()))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, instanceName="first",
+                    modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([vr["z"]], [0.02])
+    fmu.exitInitializationMode()
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    print("FZ", repr(fmu.getReal([vr["Fz"]])[0]))
+    fmu.terminate()
+    fmu.freeInstance()
+""")
+
+
+def first_step(unzipdir: Path, cache: Path) -> tuple:
+    """A fresh Python with the kernel cache in ``cache`` runs the unpacked FMU to its
+    first step: (numba kernels loaded, compiled, the warm-up's log message, Fz (N))."""
+    env = {**os.environ, "LEAFSPRING_FMU_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", FIRST_STEP, str(unzipdir)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    message = next(line for line in out.splitlines() if "numba kernels:" in line)
+    loaded, compiled = re.search(r"(\d+) loaded from the cache, (\d+) compiled", message).groups()
+    fz = float(next(line for line in out.splitlines() if line.startswith("FZ")).split()[1])
+    return int(loaded), int(compiled), message, fz
+
+
+def test_the_fmu_carries_its_kernels_and_starts_from_them_in_an_empty_cache(fmu, tmp_path):
+    """The FMU carries the kernels its build compiled (resources/kernels): a fresh process
+    with an empty kernel cache on a machine with this CPU and numba seeds them and
+    compiles nothing; a truncated carried entry is logged and compiled again, and the
+    step is the same."""
+    path, md, unzipdir = fmu
+    carried = Path(unzipdir) / "resources" / "kernels"
+    files = sorted(carried.rglob("*.nbc"))
+    assert files and sorted(carried.rglob("*.nbi"))
+    loaded, compiled, message, fz = first_step(Path(unzipdir), tmp_path / "empty")
+    assert compiled == 0 and loaded > 0, message
+    assert "kernels seeded from the FMU's" in message
+    spring = LeafSpring("taper-4leaf")
+    spring.preload(0.02)
+    assert fz == pytest.approx(spring.step(H, 0.02)["Fz"], rel=1e-9)
+    broken = tmp_path / "broken"        # a copy with a kernel the FMU loads cut short
+    extract(str(path), unzipdir=str(broken))
+    entry, = (broken / "resources" / "kernels").glob("step_kernel.balance_outputs-*.nbc")
+    entry.write_bytes(entry.read_bytes()[:40])
+    loaded2, compiled2, message2, fz2 = first_step(broken, tmp_path / "empty2")
+    assert compiled2 >= 1 and "unreadable" in message2, message2
+    assert fz2 == fz
 
 
 # ---------------------------------------------------------------- FMU state

@@ -73,7 +73,8 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
     ``~/.cache/leafspring_fmu/solid``) and shipped as ``resources/reduced_body.npz``.
 
     ``warm_cache``: compile the FMU's kernels into this machine's kernel cache, in a
-    fresh Python, so that the FMU starts in seconds here (``leafspring_fmu.kernel_cache``).
+    fresh Python, so that the FMU starts in seconds here (``leafspring_fmu.kernel_cache``),
+    and carry them in the FMU (``resources/kernels``) for machines with this CPU.
 
     Raises DesignError for an invalid design (or one the fidelity does not support) and
     FmuBuildError for anything else."""
@@ -137,12 +138,25 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
             raise FmuBuildError(["fmpy.validation: " + p for p in problems])
         if warm_cache:
             try:
-                warm_resources(staging, identifier)
+                report = warm_resources(staging, identifier)
             except WarmupError as exc:
                 raise FmuBuildError(str(exc)) from exc
+            _add_kernels(candidate, Path(report["cache_dir"]))
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(candidate, path)
     return path
+
+
+def _add_kernels(fmu: Path, cache_folder: Path) -> None:
+    """Put the kernels the warm-up compiled for this FMU's copy of the package (its cache
+    folder) into the FMU as resources/kernels/, for ``kernel_cache.seed`` on machines with
+    this CPU and numba (nothing if the warm-up could not write the cache)."""
+    from ..kernel_cache import CARRIED_FOLDER, entry_files
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
+        for files in entry_files(cache_folder).values():
+            for relative in files:
+                archive.write(cache_folder / relative,
+                              f"resources/{CARRIED_FOLDER}/{relative.as_posix()}")
 
 
 def _stage_reduced_body(design: Design, resolution: str, cache_dir, dest: Path) -> None:

@@ -1,0 +1,134 @@
+"""Two versions of the model side by side in one process: is B slower than A? Prints JSON.
+
+    python benchmarks/bench_versions.py REF_A REF_B [--rounds 40] [--steps 400]
+
+REF is a git revision of this repository (a commit, a branch, a tag) or ``worktree`` (the
+files as they are). Each version's ``leafspring_fmu`` is exported into a temporary folder
+under a name of its own (as an FMU carries its copy of the package), both are imported
+into this process, and short bursts of the same work alternate between them, A then B,
+then B then A, for ``--rounds`` rounds. On a shared virtual machine whose speed drifts by
+10-40 % over tens of seconds, runs of a benchmark in separate processes minutes apart
+cannot tell a 3 % change; bursts a fraction of a second long, interleaved, see the same
+phases of the machine, so the medians and minima of their CPU times can.
+
+The work is ``bench_model``'s: taper-4leaf from rest at the bottom of ±9 mm at 3 Hz about
+50.03 mm, 1 ms steps, ``--steps`` steps per burst, through ``dynamic`` (the compiled rig
+loop), ``step`` (one Python call per step) and ``step(stiffness=True)``, and the
+quasi-static stroke 0 -> 132 -> 0 mm at 0.5 mm. Kernels are compiled (or loaded from the
+kernel cache) before the clock starts. Reported per path and version: the minimum and
+median CPU time per step (µs; the stroke in ms) and B/A of both.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import io
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+PRELOAD = 0.05003           # m
+DT = 1e-3                   # s
+PATHS = ("dynamic", "step", "step_stiffness", "stroke")
+
+
+def export_package(ref: str, folder: Path) -> str:
+    """Put ``leafspring_fmu`` of git revision ``ref`` (or the work tree) into ``folder``
+    under a name of its own; returns that name."""
+    if ref == "worktree":
+        name = "ls_worktree"
+        archive = subprocess.run(["tar", "-c", "--exclude=__pycache__", "leafspring_fmu"],
+                                 cwd=REPO, check=True, capture_output=True).stdout
+    else:
+        sha = subprocess.run(["git", "rev-parse", "--short", ref], cwd=REPO, check=True,
+                             capture_output=True, text=True).stdout.strip()
+        name = f"ls_{sha}"
+        archive = subprocess.run(["git", "archive", "--format=tar", ref, "leafspring_fmu"],
+                                 cwd=REPO, check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(folder / "unpack", filter="data")
+    (folder / "unpack" / "leafspring_fmu").rename(folder / name)
+    return name
+
+
+class Version:
+    """One version's springs, warmed up, and its bursts of work."""
+
+    def __init__(self, package: str, steps: int):
+        self.model = importlib.import_module(package)
+        t = np.arange(steps + 1) * DT
+        self.t, self.z = t, PRELOAD - 0.009 * np.cos(2 * np.pi * 3.0 * t)
+        self.spring = self.model.LeafSpring("taper-4leaf")
+        self.spring.quasi_static([self.z[0]], increment=1e-3)
+        self.start = self.spring.get_state()
+        self.spring.dynamic(self.t[:20], self.z[:20])        # compile or load every kernel
+        self.spring.step(DT, self.z[20])
+        self.spring.step(DT, self.z[21], stiffness=True)
+        self.free = self.model.LeafSpring("taper-4leaf")
+        self.free_state = self.free.get_state()
+        self.free.quasi_static([0.132, 0.0], increment=0.5e-3)
+
+    def burst(self, path: str) -> float:
+        """CPU time (s) of one burst of ``path``, from the same start every time."""
+        if path == "stroke":
+            self.free.set_state(self.free_state)
+            start = time.process_time()
+            self.free.quasi_static([0.132, 0.0], increment=0.5e-3)
+            return time.process_time() - start
+        self.spring.set_state(self.start)
+        start = time.process_time()
+        if path == "dynamic":
+            self.spring.dynamic(self.t, self.z)
+        else:
+            stiffness = path == "step_stiffness"
+            for k in range(1, len(self.t)):
+                self.spring.step(DT, self.z[k], stiffness=stiffness)
+        return time.process_time() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("ref_a")
+    parser.add_argument("ref_b")
+    parser.add_argument("--rounds", type=int, default=40)
+    parser.add_argument("--steps", type=int, default=400, help="1 ms steps per burst")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        names = [export_package(ref, Path(tmp)) for ref in (args.ref_a, args.ref_b)]
+        if names[0] == names[1]:
+            parser.error(f"{args.ref_a} and {args.ref_b} are the same revision")
+        sys.path.insert(0, tmp)
+        versions = [Version(name, args.steps) for name in names]
+        times = {(path, i): [] for path in PATHS for i in range(2)}
+        for r in range(args.rounds):
+            for path in PATHS:
+                for i in ((0, 1) if r % 2 == 0 else (1, 0)):
+                    times[(path, i)].append(versions[i].burst(path))
+    result = {}
+    for path in PATHS:
+        scale, unit = (1e3, "ms") if path == "stroke" else (1e6 / args.steps, "us_per_step")
+        mins = [scale * min(times[(path, i)]) for i in range(2)]
+        medians = [scale * statistics.median(times[(path, i)]) for i in range(2)]
+        result[path] = {f"a_min_{unit}": round(mins[0], 2), f"b_min_{unit}": round(mins[1], 2),
+                        f"a_median_{unit}": round(medians[0], 2),
+                        f"b_median_{unit}": round(medians[1], 2),
+                        "b_over_a_min": round(mins[1] / mins[0], 4),
+                        "b_over_a_median": round(medians[1] / medians[0], 4)}
+    print(json.dumps({"benchmark": "two versions interleaved in one process, taper-4leaf",
+                      "a": args.ref_a, "b": args.ref_b, "packages": names,
+                      "rounds": args.rounds, "steps_per_burst": args.steps,
+                      "machine": {"cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]},
+                      "cpu_time": result}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -41,17 +41,23 @@ DT = 1e-3                   # s
 PATHS = ("dynamic", "step", "step_stiffness", "stroke")
 
 
+def package_name(ref: str) -> str:
+    """The name the package of ``ref`` is imported under ("ls_<short sha>", "ls_worktree")."""
+    if ref == "worktree":
+        return "ls_worktree"
+    sha = subprocess.run(["git", "rev-parse", "--short", ref], cwd=REPO, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    return f"ls_{sha}"
+
+
 def export_package(ref: str, folder: Path) -> str:
     """Put ``leafspring_fmu`` of git revision ``ref`` (or the work tree) into ``folder``
-    under a name of its own; returns that name."""
+    under a name of its own (``package_name``); returns that name."""
+    name = package_name(ref)
     if ref == "worktree":
-        name = "ls_worktree"
         archive = subprocess.run(["tar", "-c", "--exclude=__pycache__", "leafspring_fmu"],
                                  cwd=REPO, check=True, capture_output=True).stdout
     else:
-        sha = subprocess.run(["git", "rev-parse", "--short", ref], cwd=REPO, check=True,
-                             capture_output=True, text=True).stdout.strip()
-        name = f"ls_{sha}"
         archive = subprocess.run(["git", "archive", "--format=tar", ref, "leafspring_fmu"],
                                  cwd=REPO, check=True, capture_output=True).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
@@ -102,10 +108,10 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=40)
     parser.add_argument("--steps", type=int, default=400, help="1 ms steps per burst")
     args = parser.parse_args()
+    if package_name(args.ref_a) == package_name(args.ref_b):
+        parser.error(f"{args.ref_a} and {args.ref_b} are the same revision")
     with tempfile.TemporaryDirectory() as tmp:
         names = [export_package(ref, Path(tmp)) for ref in (args.ref_a, args.ref_b)]
-        if names[0] == names[1]:
-            parser.error(f"{args.ref_a} and {args.ref_b} are the same revision")
         sys.path.insert(0, tmp)
         versions = [Version(name, args.steps) for name in names]
         times = {(path, i): [] for path in PATHS for i in range(2)}

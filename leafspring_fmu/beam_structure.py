@@ -183,7 +183,7 @@ class BeamStructure(CompiledStructure):
     def preload_displacements(self, state):
         """The U-bolt clamp's equilibrium under its preload at z = 0 with the friction
         history of ``state`` (``model.LeafSpring.reset``): u (n_all,) by full Newton
-        iterations (``PRELOAD_NEWTON``, a dense solve: once per reset), frictionless,
+        iterations (``PRELOAD_NEWTON``, banded solves: once per reset), frictionless,
         from the plate and every leaf moved down by the compressions of the interfaces below it
         (``u_bolt.preload_compressions``), inside the clamp by all of it, outside it along
         the deflection 1 − 3s² + 2s³ of a beam clamped at the clamp edge (s = 0) and

@@ -26,6 +26,7 @@ import contextlib
 import hashlib
 import logging
 import os
+import re
 import shutil
 import sys
 import time
@@ -166,15 +167,17 @@ def _problem_once(message: str) -> None:
         _problem(message)
 
 
-def entry_files(folder: Path) -> dict:
+def entry_files(folder: Path, python_tag: str = "") -> dict:
     """The cache entries under ``folder`` (a package's cache folder, or an FMU's
     resources/kernels): {kernel: [its index and data files, relative paths]}, a kernel
-    being numba's file stem ("assembly.assemble_system-391"); {} if there is no folder."""
+    being numba's file stem with its Python tag ("assembly.assemble_system-391.py311");
+    only those of ``python_tag`` ("py311") if given; {} if there is no folder."""
     entries = {}
     for path in sorted(Path(folder).rglob("*.nb[ic]")):
         relative = path.relative_to(folder)
-        stem = relative.as_posix().rsplit(".py", 1)[0]
-        entries.setdefault(stem, []).append(relative)
+        kernel = re.match(r"(.*\.(py\d+))\.", relative.as_posix())
+        if kernel and python_tag in ("", kernel.group(2)):
+            entries.setdefault(kernel.group(1), []).append(relative)
     return entries
 
 
@@ -199,8 +202,11 @@ def seed(package_dir: Path, carried: Path) -> int:
                 target = folder / relative
                 target.parent.mkdir(parents=True, exist_ok=True)
                 partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
-                shutil.copyfile(carried / relative, partial)
-                os.replace(partial, target)
+                try:
+                    shutil.copyfile(carried / relative, partial)
+                    os.replace(partial, target)
+                finally:
+                    partial.unlink(missing_ok=True)
             seeded += 1
     except OSError as exc:
         _problem_once(f"the FMU's compiled kernels could not be copied into {folder} ({exc}); "

@@ -478,8 +478,8 @@ def test_the_fmu_carries_its_kernels_and_starts_from_them_in_an_empty_cache(fmu,
     assert fz == pytest.approx(spring.step(H, 0.02)["Fz"], rel=1e-9)
     broken = tmp_path / "broken"        # a copy with a kernel the FMU loads cut short
     extract(str(path), unzipdir=str(broken))
-    entry, = (broken / "resources" / "kernels").glob("step_kernel.balance_outputs-*.nbc")
-    entry.write_bytes(entry.read_bytes()[:40])
+    for entry in (broken / "resources" / "kernels").glob("step_kernel.balance_outputs-*.nbc"):
+        entry.write_bytes(entry.read_bytes()[:40])
     loaded2, compiled2, message2, fz2 = first_step(broken, tmp_path / "empty2")
     assert compiled2 >= 1 and "unreadable" in message2, message2
     assert fz2 == fz

@@ -144,3 +144,31 @@ def test_the_cache_keeps_the_most_recently_used_packages(tmp_path, monkeypatch):
     newest = [f"old_{i:02d}" for i in range(4 + 1, kernel_cache.KEEP_PACKAGES + 4)]
     assert kept == sorted(newest + ["current"])
     assert len(kept) == kernel_cache.KEEP_PACKAGES
+
+
+def test_seeding_copies_only_the_kernels_the_machine_has_no_entry_of(tmp_path, monkeypatch):
+    """``seed`` (an FMU's carried entries into the cache): a kernel is copied whole (index
+    and data) only where the cache has no file of it for this Python; an entry the machine
+    has is left as it is; an entry of another Python does not block; no partial files."""
+    carried, target = tmp_path / "carried", tmp_path / "cache"
+    files = {"mod.k-10.py311.nbi": b"k index", "mod.k-10.py311.1.nbc": b"k data",
+             "sub/mod.j-5.py311.nbi": b"j index", "sub/mod.j-5.py311.1.nbc": b"j data",
+             "sub/mod.j-5.py311.2.nbc": b"j data 2",
+             "mod.h-3.py311.nbi": b"h index", "mod.h-3.py311.1.nbc": b"h data"}
+    for name, data in files.items():
+        (carried / name).parent.mkdir(parents=True, exist_ok=True)
+        (carried / name).write_bytes(data)
+    target.mkdir()
+    (target / "mod.h-3.py311.nbi").write_bytes(b"the machine's own index")
+    (target / "mod.k-10.py312.nbi").write_bytes(b"another Python's index")
+    monkeypatch.setattr(kernel_cache, "package_cache_dir", lambda package_dir: target)
+    assert kernel_cache.seed(tmp_path / "pkg", carried) == 2            # k and j, not h
+    for name in ("mod.k-10.py311.nbi", "mod.k-10.py311.1.nbc", "sub/mod.j-5.py311.nbi",
+                 "sub/mod.j-5.py311.1.nbc", "sub/mod.j-5.py311.2.nbc"):
+        assert (target / name).read_bytes() == files[name]
+    assert (target / "mod.h-3.py311.nbi").read_bytes() == b"the machine's own index"
+    assert not (target / "mod.h-3.py311.1.nbc").exists()
+    assert (target / "mod.k-10.py312.nbi").read_bytes() == b"another Python's index"
+    assert not list(target.rglob("*.partial"))
+    assert kernel_cache.seed(tmp_path / "pkg", carried) == 0             # all present now
+    assert kernel_cache.seed(tmp_path / "pkg", tmp_path / "no such folder") == 0

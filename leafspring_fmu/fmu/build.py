@@ -141,19 +141,22 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
                 report = warm_resources(staging, identifier)
             except WarmupError as exc:
                 raise FmuBuildError(str(exc)) from exc
-            _add_kernels(candidate, Path(report["cache_dir"]))
+            _add_kernels(candidate, Path(report["cache_dir"]), staging / package)
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(candidate, path)
     return path
 
 
-def _add_kernels(fmu: Path, cache_folder: Path) -> None:
+def _add_kernels(fmu: Path, cache_folder: Path, package_dir: Path) -> None:
     """Put the kernels the warm-up compiled for this FMU's copy of the package (its cache
-    folder) into the FMU as resources/kernels/, for ``kernel_cache.seed`` on machines with
-    this CPU and numba (nothing if the warm-up could not write the cache)."""
-    from ..kernel_cache import CARRIED_FOLDER, entry_files
-    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
-        for files in entry_files(cache_folder).values():
+    folder, entries of this Python; of both fidelities if both were built from this code)
+    into the FMU as resources/kernels/, for ``kernel_cache.seed`` on machines with this
+    CPU and numba (nothing if the warm-up could not write the cache). Under the cache's
+    compile lock: no other process writes an entry meanwhile."""
+    from ..kernel_cache import CARRIED_FOLDER, compile_lock, entry_files
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    with compile_lock(package_dir), zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
+        for files in entry_files(cache_folder, tag).values():
             for relative in files:
                 archive.write(cache_folder / relative,
                               f"resources/{CARRIED_FOLDER}/{relative.as_posix()}")

@@ -16,7 +16,10 @@ The work is ``bench_model``'s: taper-4leaf from rest at the bottom of ±9 mm at 
 loop), ``step`` (one Python call per step) and ``step(stiffness=True)``, and the
 quasi-static stroke 0 -> 132 -> 0 mm at 0.5 mm. Kernels are compiled (or loaded from the
 kernel cache) before the clock starts. Reported per path and version: the minimum and
-median CPU time per step (µs; the stroke in ms) and B/A of both.
+median CPU time per step (µs; the stroke in ms) and B/A of both. ``--perf PERF_DATA``
+records the same rounds with Linux ``perf`` and writes the map that names numba's
+functions of each version in ``perf report`` (how the lumped-mass regression of issue 13
+was found: one function's share of the samples, 1.45 % before and 6.2 % after).
 """
 from __future__ import annotations
 
@@ -25,6 +28,9 @@ import importlib
 import io
 import json
 import os
+import pkgutil
+import re
+import signal
 import statistics
 import subprocess
 import sys
@@ -34,6 +40,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from leafspring_fmu.kernel_cache import CACHE_DIR_VARIABLE
 
 REPO = Path(__file__).resolve().parents[1]
 PRELOAD = 0.05003           # m
@@ -101,24 +109,82 @@ class Version:
         return time.process_time() - start
 
 
+def perf_map(packages) -> Path:
+    """Write /tmp/perf-<pid>.map, which ``perf report`` reads to name JIT code: the
+    address of every function of every compiled library of ``packages`` (names as
+    "<package>.<module>.<function>", so the two versions stay apart). Libraries loaded
+    from the kernel cache have no LLVM IR to name them by: ``--perf`` compiles into an
+    empty cache."""
+    from numba.core.registry import CPUDispatcher
+    functions = {}
+    for package in packages:
+        root = importlib.import_module(package)
+        for info in pkgutil.walk_packages(root.__path__, package + "."):
+            if info.name.endswith("__main__"):
+                continue
+            module = importlib.import_module(info.name)
+            for value in vars(module).values():
+                if not isinstance(value, CPUDispatcher) or value.__module__ != info.name:
+                    continue
+                for overload in value.overloads.values():
+                    ir = overload.library.get_llvm_str()
+                    for symbol in re.findall(r'^define [^@]*@"?([^"( ]+)"?\(', ir, re.M):
+                        address = overload.library.get_pointer_to_function(symbol)
+                        if address:
+                            functions[address] = readable(symbol)
+    path = Path(f"/tmp/perf-{os.getpid()}.map")
+    addresses = sorted(functions)
+    with path.open("w") as out:
+        for start, end in zip(addresses, addresses[1:] + [addresses[-1] + 65536]):
+            out.write(f"{start:x} {min(end - start, 1 << 20):x} {functions[start]}\n")
+    return path
+
+
+def readable(symbol: str) -> str:
+    """The dotted name in numba's mangled symbol ("_ZN4ls_x8assembly15assemble_systemB..."
+    -> "ls_x.assembly.assemble_system"; "cpython." for its Python wrapper)."""
+    text, parts = symbol[3:] if symbol.startswith("_ZN") else symbol, []
+    while text[:1].isdigit():
+        digits = re.match(r"\d+", text).group()
+        size = int(digits)
+        parts.append(text[len(digits):len(digits) + size])
+        text = text[len(digits) + size:]
+    return ".".join(parts) or symbol
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("ref_a")
     parser.add_argument("ref_b")
     parser.add_argument("--rounds", type=int, default=40)
     parser.add_argument("--steps", type=int, default=400, help="1 ms steps per burst")
+    parser.add_argument("--perf", metavar="PERF_DATA",
+                        help="also record the rounds with `perf record` into PERF_DATA and "
+                             "name numba's functions (kernels compiled into an empty cache); "
+                             "then: perf report -i PERF_DATA --sort sym")
     args = parser.parse_args()
     if package_name(args.ref_a) == package_name(args.ref_b):
         parser.error(f"{args.ref_a} and {args.ref_b} are the same revision")
     with tempfile.TemporaryDirectory() as tmp:
+        if args.perf:
+            os.environ[CACHE_DIR_VARIABLE] = str(Path(tmp) / "empty_kernel_cache")
         names = [export_package(ref, Path(tmp)) for ref in (args.ref_a, args.ref_b)]
         sys.path.insert(0, tmp)
         versions = [Version(name, args.steps) for name in names]
+        recorder = None
+        if args.perf:
+            recorder = subprocess.Popen(["perf", "record", "-q", "-F", "4000", "-p",
+                                         str(os.getpid()), "-o", args.perf])
+            time.sleep(1.0)                                  # perf attached
         times = {(path, i): [] for path in PATHS for i in range(2)}
         for r in range(args.rounds):
             for path in PATHS:
                 for i in ((0, 1) if r % 2 == 0 else (1, 0)):
                     times[(path, i)].append(versions[i].burst(path))
+        if recorder is not None:
+            recorder.send_signal(signal.SIGINT)
+            recorder.wait()
+            print(f"perf map: {perf_map(names)}", file=sys.stderr)
     result = {}
     for path in PATHS:
         scale, unit = (1e3, "ms") if path == "stroke" else (1e6 / args.steps, "us_per_step")

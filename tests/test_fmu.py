@@ -389,35 +389,29 @@ def test_u_bolt_clamp_fmu_reproduces_dynamic_and_restores_its_state(tmp_path):
     ref = dynamic_reference(design, t, z)
     rigid = LeafSpring("taper-4leaf").quasi_static([0.0, z[0]]).Fz[-1]
     assert ref.Fz[0] < 0.95 * rigid                  # the clamp's compliance is there
+    def steps(instance, ks):
+        """Step ``instance`` to z[k] for k in ``ks``; the outputs after each step."""
+        rows = []
+        for k in ks:
+            assert instance.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
+            rows.append(instance.get())
+        return rows
+
     inst = Instance((built, md, extract(str(built), unzipdir=str(tmp_path / "x"))), "u")
     inst.initialize({"z": z[0]})
-    rows = [inst.get()]
-    for k in range(1, 7):
-        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
-        rows.append(inst.get())
+    rows = [inst.get()] + steps(inst, range(1, 7))
     saved = inst.fmu.getFMUstate()
-    for k in range(7, len(t)):
-        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
-        rows.append(inst.get())
-    rows = np.array(rows)
+    rows = np.array(rows + steps(inst, range(7, len(t))))
     for j, name in enumerate(OUTPUTS):
         assert_close(rows[:, j], reference(ref, name))
     inst.fmu.setFMUstate(saved)
     inst.t = t[6]
-    again = []
-    for k in range(7, len(t)):
-        assert inst.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
-        again.append(inst.get())
-    assert np.array_equal(np.array(again), rows[7:])
+    assert np.array_equal(np.array(steps(inst, range(7, len(t)))), rows[7:])
     fresh = Instance((built, md, extract(str(built), unzipdir=str(tmp_path / "y"))), "fresh")
     fresh.initialize({"z": 0.0})
     fresh.fmu.setFMUstate(fresh.fmu.deSerializeFMUstate(inst.fmu.serializeFMUstate(saved)))
     fresh.t = t[6]
-    other = []
-    for k in range(7, len(t)):
-        assert fresh.step({"z": z[k], "vz": 0.0}, t[k] - t[k - 1]) == 0
-        other.append(fresh.get())
-    assert np.array_equal(np.array(other), rows[7:])
+    assert np.array_equal(np.array(steps(fresh, range(7, len(t)))), rows[7:])
     inst.fmu.freeFMUstate(saved)
     inst.free()
     fresh.free()

@@ -4,11 +4,14 @@ For each case (frequency, amplitude) of ``leafspring stress taper-4leaf``: the p
 Mises stress after the ramp-in cycle and the loop energy of the last cycle (the work done
 at the seat over it, J) with uniform steps of 400·2^k steps per cycle (no sub-steps,
 ``StepControl.off()``), with the default sub-stepping at 400 steps per cycle (the
-command's default), and sampled every 1 ms as an FMU master steps it (with and without
-sub-steps); the wall time and mean sub-steps of each. Writes docs/time_step.csv and
-docs/time_step.png and prints the rows as JSON.
+command's default), and sampled every 1 ms as an FMU master steps it (without sub-steps, and with the FMU's
+default sub-stepping: no part of a step longer than ``FMU_LONGEST_TRIAL`` tried whole);
+the wall time and mean sub-steps of each. Writes docs/time_step.csv and
+docs/time_step.png and prints the rows as JSON. ``--fmu-only`` runs the FMU-sampled
+rows only, for every ``--longest-trial-ms`` given, and prints them (no files).
 
     python benchmarks/bench_time_step.py [--levels 7] [--out docs] [--figure-only]
+    python benchmarks/bench_time_step.py --fmu-only [--longest-trial-ms 0.5,1000]
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from leafspring_fmu import LeafSpring, rig
-from leafspring_fmu.substeps import StepControl
+from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
 
 CASES = [(1.0, 3e-3), (1.0, 9e-3), (3.0, 5e-3), (5.0, 3e-3), (5.0, 9e-3)]
 PRELOAD, CYCLES, SPC = 50.03e-3, 3, 400
@@ -57,12 +60,27 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("docs"))
     parser.add_argument("--figure-only", action="store_true",
                         help="redraw the figure from the CSV in --out, run nothing")
+    parser.add_argument("--fmu-only", action="store_true",
+                        help="only the FMU-sampled sub-stepped runs, printed (no files)")
+    parser.add_argument("--longest-trial-ms", default=f"{FMU_LONGEST_TRIAL * 1e3:g}",
+                        help="with --fmu-only: comma-separated longest trials (ms)")
     args = parser.parse_args(argv)
+    if args.fmu_only:
+        for trial_ms in map(float, args.longest_trial_ms.split(",")):
+            spring = LeafSpring("taper-4leaf",
+                                step_control=StepControl(longest_trial=trial_ms * 1e-3))
+            for f, a in CASES:
+                t, z = fmu_samples(f, a)
+                print(json.dumps({"frequency_Hz": f, "amplitude_mm": a * 1e3,
+                                  "run": "fmu 1 ms sub-stepped", "longest_trial_ms": trial_ms,
+                                  **measure(spring, f, a, t, z)}), flush=True)
+        return 0
     if args.figure_only:
         figure(read_rows(args.out / "time_step.csv"), args.out / "time_step.png")
         return 0
     uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
     adaptive = LeafSpring("taper-4leaf")
+    fmu = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
     rows = []
     for f, a in CASES:
         for k in range(args.levels):
@@ -83,7 +101,7 @@ def main(argv=None) -> int:
         rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "fmu 1 ms",
                      "step_s": FMU_STEP, **measure(uniform, f, a, t, z)})
         rows.append({"frequency_Hz": f, "amplitude_mm": a * 1e3, "run": "fmu 1 ms sub-stepped",
-                     "step_s": FMU_STEP, **measure(adaptive, f, a, t, z)})
+                     "step_s": FMU_STEP, **measure(fmu, f, a, t, z)})
         print(json.dumps(rows[-args.levels - 3:]), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     keys = ["frequency_Hz", "amplitude_mm", "run", "step_s", "peak_MPa", "loop_energy_J",

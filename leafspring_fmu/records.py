@@ -28,6 +28,7 @@ class Control(NamedTuple):
     substep_tolerance: float  # m: local error of a dynamic step above which it is sub-stepped
     event_substeps: int       # sub-steps of a dynamic step with a stick-slip/open-close transition
     max_substeps: int         # most sub-steps of a step (1: none; quasi-static steps: 1)
+    longest_trial: float      # s: the longest dynamic step tried whole (longer: in parts)
 
 
 class BeamLeaves(NamedTuple):

@@ -35,7 +35,7 @@ from .records import BeamOutputs, History, Jacobian, ModalOutputs, Motion, StepR
 from .solver import (CONVERGED, copy_into, factor, newmark_predict, newton_solve,
                      pivoted_factor, profile_bilinear, same_values, solve)
 from .stress import summarise
-from .substeps import local_error, substeps_wanted, transitions
+from .substeps import local_error, substeps_wanted, transitions, trial_parts
 
 # support DOF indices (an int array): seat z, seat x, whether seat x is prescribed, front
 # eye x and z, rear eye x and z, shackle pivot x and z (-1 without a shackle)
@@ -382,11 +382,12 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
             work0, gap0, damping_f0, rates0, substeps_most):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
     seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
-    counter-clockwise in x–z: the model's sign, = −pitch), taken whole (``take_step``)
-    and, if it wants sub-steps (``substeps.substeps_wanted``: a transition in it, or its
-    local error estimate), taken again from its start in m equal sub-steps in the same
-    call (the seat ramping linearly across them), m at most min(substeps_most, the
-    control's max_substeps. Quasi-static steps are taken whole.
+    counter-clockwise in x–z: the model's sign, = −pitch), taken whole (``take_step``;
+    in the equal parts ``substeps.trial_parts`` of the control's longest_trial if it is
+    longer) and, if it wants sub-steps (``substeps.substeps_wanted``: a transition in it,
+    or the largest local error estimate of its parts), taken again from its start in m
+    equal sub-steps in the same call (the seat ramping linearly across them), m at most
+    min(substeps_most, the control's max_substeps). Quasi-static steps are taken whole.
 
     lu/piv: the kept factorised Jacobian, valid if ``have_lu``, for steps of size h_lu
     (s; any size quasi-statically); constants (``StepConstants``): the
@@ -410,16 +411,18 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     idx = spec.support
     iz, ix, ir = idx[SEAT_Z], idx[SEAT_X], system.clamp.seat[2]
     most = 1 if quasi_static else max(1, min(substeps_most, control.max_substeps))
-    m = 1
+    parts = trial_parts(h, control.longest_trial, most)
+    m = parts
     z0, x0, r0 = u0[iz], u0[ix], u0[ir]
     its_all = 0
-    for attempt in range(2):                # whole, then in the sub-steps it wants
+    for attempt in range(2):                # whole (or in parts), then in the sub-steps it wants
         h_sub = h / m
         jac = Jacobian(lu, piv, have_lu and (quasi_static or h_lu == h_sub))
         start, new = (u0, v0, a0, f0, dudz0, energy0, local0, work0, gap0, damping_f0,
                       rates0), history
         before = history
         event = False
+        error = 0.0
         for i in range(1, m + 1):
             zi, xi, ri = z_end, x_end, rot_end
             if m > 1:
@@ -437,13 +440,18 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
                                   jac.have, stick, elem, slider, np.nan, m, history, h_sub)
             before, new = new, hist_i
             event = event or event_i
+            a_start = start[2]
             start = carried_start(carried, layout)
+            if attempt == 0:
+                error = max(error, local_error(a_start, start[2], h_sub, control.beta,
+                                               system.n))
         if attempt == 1 or most == 1:
             break
-        m = substeps_wanted(event, local_error(a0, start[2], h, control.beta, system.n),
-                            control.substep_tolerance, control.event_substeps, most)
-        if m == 1:
+        wanted = substeps_wanted(event, error, control.substep_tolerance,
+                                 control.event_substeps, most // parts)
+        if wanted == 1:
             break
+        m = parts * wanted
     out = carried_part(carried, layout, C_OUTPUTS)
     out[out.shape[0] + B_SUBSTEPS] = m
     stiffness = static_stiffness(start[0], h / m, system, before, iz) if with_stiffness else np.nan

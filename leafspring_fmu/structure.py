@@ -76,7 +76,8 @@ def controls(mass_rows: np.ndarray, integrator) -> dict:
                         ga.gamma, RTOL_STATIC if qs else RTOL_DYNAMIC, FORCE_FLOOR, MAX_NEWTON,
                         CONTRACTION, MIN_STEP_LENGTH,
                         SECANT_MIN_DZ if qs else SECANT_MIN_DZ_DYNAMIC, float(sc.tolerance),
-                        int(sc.event_substeps), 1 if qs else int(sc.max_substeps))
+                        int(sc.event_substeps), 1 if qs else int(sc.max_substeps),
+                        float(sc.longest_trial))
             for qs in (False, True)}
 
 

@@ -15,6 +15,13 @@ A dynamic step of size h is taken whole first. It is taken again as m equal sub-
 
 m is capped at MAX_SUBSTEPS. Quasi-static steps are never sub-stepped. The constants
 come from the convergence study in docs/time_step.md.
+
+A step longer than ``StepControl.longest_trial`` is tried in the fewest equal parts no
+longer than it instead of whole, and the error estimate is the largest of the parts':
+a trial of 1 ms damps and dephases the leaves' ringing (~200 Hz, ωh ≈ 1.3 rad) enough
+to hide from its own estimate what the sub-steps would resolve. The API leaves the trial
+to the caller's step (unbounded); the FMU, whose master's communication step is not
+chosen for the leaves, tries at most FMU_LONGEST_TRIAL.
 """
 from __future__ import annotations
 
@@ -27,15 +34,19 @@ from .jit import callee
 ERROR_TOLERANCE = 3e-8     # m: local displacement error of a step
 EVENT_SUBSTEPS = 4         # sub-steps of a step with a stick-slip or open-close transition
 MAX_SUBSTEPS = 64
+FMU_LONGEST_TRIAL = 5e-4   # s: the FMU's longest dynamic step tried whole (docs/time_step.md)
 
 
 @dataclass(frozen=True)
 class StepControl:
     """The sub-stepping of dynamic steps: local error tolerance (m), sub-steps of a step
-    with a transition, most sub-steps of a step (1: no sub-stepping)."""
+    with a transition, most sub-steps of a step (1: no sub-stepping), the longest step
+    tried whole (s; a longer one is tried in equal parts, as many as max_substeps
+    allows)."""
     tolerance: float = ERROR_TOLERANCE
     event_substeps: int = EVENT_SUBSTEPS
     max_substeps: int = MAX_SUBSTEPS
+    longest_trial: float = float("inf")
 
     @classmethod
     def off(cls) -> "StepControl":
@@ -49,6 +60,8 @@ class StepControl:
             value = getattr(self, name)
             if int(value) != value or value < 1:
                 raise ValueError(f"step control {name} = {value!r}: must be an integer >= 1")
+        if not self.longest_trial > 0.0:
+            raise ValueError(f"step control longest_trial = {self.longest_trial!r} s: must be > 0")
 
 
 @callee
@@ -61,6 +74,15 @@ def transitions(stick0, stick1, gap0, gap1, slider_stick0, slider_stick1) -> boo
         if stick0[c] != stick1[c] or (gap0[c] < 0.0) != (gap1[c] < 0.0):
             return True
     return False
+
+
+@callee
+def trial_parts(h, longest_trial, most) -> int:
+    """The fewest equal parts of a step of h (s) no longer than longest_trial (s), at
+    most ``most``."""
+    if not h > longest_trial:
+        return 1
+    return min(most, int(np.ceil(h / longest_trial * (1.0 - 1e-12))))
 
 
 @callee

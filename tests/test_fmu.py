@@ -24,8 +24,10 @@ from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.cli import main
 from leafspring_fmu.design import design_path
 from leafspring_fmu.fmu.bundle import bundle_name
+from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
 
 H = 1e-3                  # communication step (s)
+FMU_STEP_CONTROL = StepControl(longest_trial=FMU_LONGEST_TRIAL)   # the FMU's default sub-stepping
 DISCARD = 2               # fmi2Discard
 FMI2_ERROR = 3
 OUTPUTS = ["Fz", "Fx", "My", "front_eye.Fx", "front_eye.Fz", "rear_eye.Fx", "rear_eye.Fz",
@@ -123,7 +125,9 @@ def sine_path(z0=0.02, amplitude=3e-3, frequency=8.0, n=25):
 
 
 def dynamic_reference(design, t, z, **options):
-    spring = LeafSpring(design, **options)
+    """``LeafSpring.dynamic`` of z(t) from the quasi-static preload to z[0], stepped as the
+    FMU steps it (its default sub-stepping, ``FMU_STEP_CONTROL``)."""
+    spring = LeafSpring(design, **{"step_control": FMU_STEP_CONTROL, **options})
     spring.quasi_static([0.0, z[0]])
     return spring.dynamic(t, z)
 
@@ -145,7 +149,7 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
     expected |= {f"stress.leaf[{i}]" for i in range(1, 5)} | {f"gauge[{i}]" for i in range(1, 4)}
     expected |= {"energy.input", "energy.kinetic", "energy.strain", "energy.damping",
                  "energy.numerical", "substeps", "substeps.tolerance",
-                 "substeps.max"}    # the energy balance and the sub-steps (issue 14)
+                 "substeps.max", "substeps.longest_trial"}    # the energy balance and the sub-steps (issue 14)
     assert set(v) == expected
     units = {"z": "m", "vz": "m/s", "x": "m", "Fz": "N", "My": "N.m", "rear_eye.Fz": "N",
              "shackle.travel": "m", "stress.max": "Pa", "stress.leaf[2]": "Pa", "gauge[3]": "Pa",
@@ -158,7 +162,8 @@ def test_build_is_valid_and_declares_the_contract_variables(fmu):
     assert float(v["theta"].max) == -float(v["theta"].min) == pytest.approx(np.radians(6.0), rel=1e-15)
     # the variables added after the first release come last: the older value references stay
     added = ["vx", "theta", "vtheta", "energy.input", "energy.kinetic", "energy.strain",
-             "energy.damping", "energy.numerical", "substeps", "substeps.tolerance", "substeps.max"]
+             "energy.damping", "energy.numerical", "substeps", "substeps.tolerance", "substeps.max",
+             "substeps.longest_trial"]
     assert [x.name for x in md.modelVariables][-len(added):] == added
     assert (int(v["stress.max_leaf"].min), int(v["stress.max_leaf"].max)) == (1, 4)
     # design file: interleaf 0.25 / 0.15, shackle 0.4 / 0.3, contact 1.0e5 N/mm^2 -> 1e11 N/m^2
@@ -255,7 +260,7 @@ def test_every_way_of_reading_the_outputs_gives_the_same_values(fmu):
     assert [inst.get([name])[0] for name in reals] == together
     mixed = inst.get(["z"] + reals[::-1] + ["vz"])
     assert mixed[1:-1] == together[::-1] and mixed[0] == 0.031 and mixed[-1] == 0.0
-    ref = LeafSpring("taper-4leaf")
+    ref = LeafSpring("taper-4leaf", step_control=FMU_STEP_CONTROL)
     ref.quasi_static([0.0, 0.03])
     out = ref.step(H, 0.031)
     named = dict(zip(reals, together))
@@ -298,7 +303,7 @@ def test_quasi_static_mode_with_large_steps_reproduces_quasi_static(fmu):
 def test_prescribed_seat_x_follows_input_x(fmu):
     t, z = sine_path(z0=0.02, n=10)
     x = 1e-3 * t / t[-1]                               # 1 mm forward over the run
-    spring = LeafSpring("taper-4leaf", seat_x_prescribed=True)
+    spring = LeafSpring("taper-4leaf", seat_x_prescribed=True, step_control=FMU_STEP_CONTROL)
     spring.quasi_static([0.0, z[0]])
     ref = spring.dynamic(t, z, x)
     inst = Instance(fmu, "x")
@@ -321,7 +326,7 @@ def test_theta_and_vx_inputs_reproduce_dynamic(fmu):
     t, z = sine_path(z0=0.02, n=12)
     theta = np.radians(1.0) * np.sin(2 * np.pi * 20.0 * t)
     x = 0.5e-3 * t / t[-1]
-    spring = LeafSpring("taper-4leaf", seat_x_prescribed=True)
+    spring = LeafSpring("taper-4leaf", seat_x_prescribed=True, step_control=FMU_STEP_CONTROL)
     spring.quasi_static([0.0, z[0]])
     ref = spring.dynamic(t, z, x, theta=theta)
     inst = Instance(fmu, "theta")
@@ -842,7 +847,7 @@ def test_libcosim_drives_the_fmu(fmu, tmp_path):
     # outputs for them; the spring reaches z + vz*h at the end of each step
     t = np.array(times) / 1e9
     h = np.diff(t)
-    spring = LeafSpring("taper-4leaf")
+    spring = LeafSpring("taper-4leaf", step_control=FMU_STEP_CONTROL)
     ref_fz = [spring.outputs()["Fz"]]
     z_src, vz_src = 0.0, 0.05
     for k in range(len(h)):

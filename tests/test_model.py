@@ -303,3 +303,23 @@ def test_the_model_runs_with_numbas_jit_disabled_as_compiled():
     assert 0.0 < out["Fz"] and noise < 1e-8 * out["Fz"]
     assert abs(fz - out["Fz"]) <= 3.0 * noise + 4.0 * np.spacing(out["Fz"]), (fz, out["Fz"], noise)
     assert stiffness == pytest.approx(out["stiffness"], rel=1e-7)
+
+
+def test_a_step_longer_than_the_longest_trial_is_taken_in_equal_parts():
+    # StepControl.longest_trial (the FMU's substeps.longest_trial): with no sub-steps
+    # wanted, one dynamic step of 1 ms tried in parts of at most 0.5 ms is the two API
+    # steps of 0.5 ms with the seat at the midpoint between them.
+    from leafspring_fmu.substeps import StepControl
+    parts = LeafSpring("taper-4leaf", step_control=StepControl(
+        tolerance=float("inf"), event_substeps=1, longest_trial=0.5e-3))
+    halves = LeafSpring("taper-4leaf", step_control=StepControl.off())
+    for spring in (parts, halves):
+        spring.quasi_static([0.0, 0.03])
+    whole = parts.step(1e-3, 0.031)
+    halves.step(0.5e-3, 0.0305)
+    second = halves.step(0.5e-3, 0.031)
+    assert whole["substeps"] == 2
+    for key in ("Fz", "Fx", "stress_max", "energy_input"):
+        assert whole[key] == pytest.approx(second[key], rel=1e-9), key
+    with pytest.raises(ValueError, match=r"longest_trial = 0\.0 s: must be > 0"):
+        StepControl(longest_trial=0.0)

@@ -265,7 +265,7 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     # (the step-converged peak), and the default 400 steps per cycle with the sub-steps
     # of substeps.py is within 0.5 % of it (without them it is 1.5 % low, docs/time_step.md).
     from leafspring_fmu import LeafSpring
-    from leafspring_fmu.substeps import StepControl
+    from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
     preload, f, a = 50.03e-3, 5.0, 3e-3
     uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
     fine, finer = (rig.dynamic_stress(uniform, preload, f, a, 3, spc).max_von_mises
@@ -274,6 +274,20 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     default = rig.dynamic_stress(LeafSpring("taper-4leaf"), preload, f, a, 3, 400)
     assert default.max_von_mises == pytest.approx(finer, rel=5e-3)
     assert default.result.substeps.max() > 1
+    # This peak is a chaotic function of the input: amplitudes 0.3 um apart (k * 1e-4 of
+    # 3 mm) move the converged peak by more than 0.5 % (measured 1.27 %). The FMU at a 1 ms
+    # communication step (200 steps per cycle) with its default step control (no part of
+    # a step longer than 0.5 ms tried whole) is compared over the same five inputs: the
+    # means agree within 1 % (measured -0.49 %; with 1 ms trials -0.69 %; single inputs
+    # scatter as the reference does, docs/time_step.md).
+    amplitudes = [a * (1.0 + k * 1e-4) for k in (-2, -1, 1, 2)]
+    converged = [finer] + [rig.dynamic_stress(uniform, preload, f, ak, 3, 12800).max_von_mises
+                           for ak in amplitudes]
+    assert max(converged) - min(converged) > 5e-3 * finer
+    fmu_like = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    at_1ms = [rig.dynamic_stress(fmu_like, preload, f, ak, 3, 200).max_von_mises
+              for ak in [a] + amplitudes]
+    assert np.mean(at_1ms) == pytest.approx(np.mean(converged), rel=1e-2)
 
 
 def test_max_stress_sits_beside_the_clamp_not_at_the_eyes(paper_run):

@@ -339,12 +339,14 @@ class LeafSpringSlave(Fmi2Slave):
 
     @staticmethod
     def _step_control(values):
-        """The ``substeps.StepControl`` of the parameters ``substeps.tolerance`` and
-        ``substeps.max`` in ``values`` (ValueError naming a bad one)."""
+        """The ``substeps.StepControl`` of the parameters ``substeps.tolerance``,
+        ``substeps.max`` and ``substeps.longest_trial`` in ``values`` (ValueError naming a
+        bad one)."""
         from ..substeps import EVENT_SUBSTEPS, StepControl
         most = int(values["substeps.max"])
         return StepControl(tolerance=float(values["substeps.tolerance"]),
-                           event_substeps=min(EVENT_SUBSTEPS, max(most, 1)), max_substeps=most)
+                           event_substeps=min(EVENT_SUBSTEPS, max(most, 1)), max_substeps=most,
+                           longest_trial=float(values["substeps.longest_trial"]))
 
     def _new_spring(self, options, step_control):
         """A LeafSpring of this design and fidelity; options = (quasi_static,

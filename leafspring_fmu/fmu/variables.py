@@ -14,7 +14,7 @@ from typing import Optional, Union
 from ..design import Design
 from ..limits import (CONTACT_EXPONENT_RANGE, MU_RANGE, PARAMETER_BOUNDS, seat_rotation_range,
                       seat_travel)
-from ..substeps import ERROR_TOLERANCE, MAX_SUBSTEPS
+from ..substeps import ERROR_TOLERANCE, FMU_LONGEST_TRIAL, MAX_SUBSTEPS
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ UNITS = {u.name: u for u in (
     Unit("N.m", {"kg": 1, "m": 2, "s": -2}, "Torque", "Torque", (("N.mm", 1e3),)),
     Unit("Pa", {"kg": 1, "m": -1, "s": -2}, "Stress", "Pressure", (("MPa", 1e-6),)),
     Unit("J", {"kg": 1, "m": 2, "s": -2}, "Energy", "Energy", ()),
+    Unit("s", {"s": 1}, "Time", "Time", (("ms", 1e3),)),
     Unit("N/m", {"kg": 1, "s": -2}, "TranslationalStiffness", "TranslationalSpringConstant",
          (("N/mm", 1e-3),)),
     Unit("rad", {"rad": 1}, "Angle", "Angle", (("deg", 180.0 / math.pi),)),
@@ -172,5 +173,9 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
         Variable("substeps.max", "parameter", "fixed", "Integer",
                  "most sub-steps of a communication step (1: none, every step whole: the "
                  "cost of one step, the error of the step size)", min=1, start=MAX_SUBSTEPS),
+        Variable("substeps.longest_trial", "parameter", "fixed", "Real",
+                 "longest part of a communication step tried whole before the sub-steps are "
+                 "chosen (a longer step is tried in equal parts; docs/time_step.md)",
+                 "s", min=0.0, start=FMU_LONGEST_TRIAL),
     ]
     return tuple(v)

@@ -17,7 +17,7 @@ from numba.extending import get_cython_function_address
 
 from .assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 from .jit import callee, inlined, kernel
-from .records import Jacobian
+from .records import History, Jacobian
 from .substeps import StepControl
 
 
@@ -332,6 +332,39 @@ def _mask(ev):
     return m
 
 
+@callee
+def stick_slip_cycles(history, ev, slipped, cycling) -> bool:
+    """Record in ``slipped`` (n_c + 1: the contacts, then the slider) which of the contacts
+    committed as sticking slip at this iterate ``ev``; mark in ``cycling`` those that
+    slipped at an earlier iterate of the step and stick again at this one. True if any
+    does."""
+    n_c = history.stick.shape[0]
+    found = False
+    for c in range(n_c + 1):
+        committed = history.stick[c] if c < n_c else history.slider[2] > 0.5
+        sticks = ev.stick[c] if c < n_c else ev.slider_stick
+        if committed and not sticks:
+            slipped[c] = True
+        elif committed and slipped[c]:
+            cycling[c] = True
+            found = True
+    return found
+
+
+@callee
+def broken_away(history, cycling):
+    """``history`` with the contacts (and the slider, last) marked in ``cycling`` sliding
+    from the step's start: the static limit was passed within the step."""
+    stick, slider = history.stick.copy(), history.slider.copy()
+    n_c = stick.shape[0]
+    for c in range(n_c):
+        if cycling[c]:
+            stick[c] = False
+    if cycling[n_c]:
+        slider[2] = 0.0
+    return History(history.f, history.S, stick, history.elem, slider)
+
+
 @inlined
 def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, history):
     """Modified Newton for one step (compiled): the factorised Jacobian is kept across
@@ -346,6 +379,13 @@ def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, h
     allocates new factors, so a saved state keeps its own). Inlined into
     ``step_kernel.advance`` (its only caller): as a kernel of its own, the assembly,
     factorisations and solves it calls would be optimised and compiled once more.
+
+    Break-away: at the static limit (μs > μd) a sticking contact's discrete step can have
+    no consistent solution, sticking beyond the limit and slipping below it, and the
+    iterates cycle between the two at any step size. A contact (or the slider) that still
+    goes from slip back to stick in the second half of the iterations has passed its
+    static limit within the step: it slides from the step's start (``broken_away``; the
+    commit does not read the stick flags, so it needs no other history).
     Returns (status, iterations, ``records.Evaluation``, the Jacobian, norm, scale)."""
     u, v, a = trial
     u0, v0, a0 = start
@@ -369,6 +409,8 @@ def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, h
     res = np.zeros(n)
     last_res = res
     norm, scale = np.inf, 0.0
+    slipped = np.zeros(history.stick.shape[0] + 1, dtype=np.bool_)
+    cycling = np.zeros_like(slipped)
     for it in range(max_iter):
         if it > 0:
             ev = assemble_system(u, v, h, c_factor, system, history, RESIDUAL_ONLY)
@@ -388,6 +430,11 @@ def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, h
         settled = mask_prev.shape[0] == 0 or same_values(mask, mask_prev) or it >= max_iter // 2
         if norm <= control.rtol * scale and settled:
             return CONVERGED, it, ev, Jacobian(lu, piv, have_lu), norm, scale
+        if stick_slip_cycles(history, ev, slipped, cycling) and it >= max_iter // 2:
+            history = broken_away(history, cycling)
+            have_lu, have_last = False, False
+            mask_prev = np.zeros(0, dtype=np.bool_)
+            continue
         if have_last and norm > control.contraction * norm_prev:
             if not fresh:
                 copy_into(u, last_u)

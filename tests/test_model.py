@@ -323,3 +323,23 @@ def test_a_step_longer_than_the_longest_trial_is_taken_in_equal_parts():
         assert whole[key] == pytest.approx(second[key], rel=1e-9), key
     with pytest.raises(ValueError, match=r"longest_trial = 0\.0 s: must be > 0"):
         StepControl(longest_trial=0.0)
+
+
+def test_a_contact_at_its_static_limit_breaks_away_instead_of_failing():
+    # With mu_s > mu_d a sticking contact's step at its static limit can have no
+    # consistent solution (sticking beyond the limit, slipping below it): Newton cycled
+    # between the two and cutting the step did not help. This seat motion (3 Hz +-9 mm
+    # about 50.03 mm at 0.25 ms steps, the FMU's default step control) failed at
+    # t = 0.248 s, the step cut to 1.4e-8 s with the iterates cycling on contact 2.
+    # The contact now breaks away (solver.broken_away); the run goes through and its
+    # energy balance closes.
+    from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+    spring = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    spring.quasi_static([0.0, 50.03e-3])
+    t = np.arange(0.0, 0.26 + 1e-12, 2.5e-4)
+    r = spring.dynamic(t, 50.03e-3 + 4.5e-3 * (1.0 - np.cos(2 * np.pi * 3.0 * t)))
+    W = r.energy_input[-1] - r.energy_input[0]
+    stored = sum(getattr(r, name)[-1] - getattr(r, name)[0] for name in
+                 ("energy_kinetic", "energy_strain", "energy_dissipated", "energy_damping",
+                  "energy_numerical"))
+    assert abs(W - stored) < 0.01 * abs(W)

@@ -334,18 +334,21 @@ def _mask(ev):
 
 @callee
 def stick_slip_cycles(history, ev, slipped, cycling) -> bool:
-    """Record in ``slipped`` (n_c + 1: the contacts, then the slider) which of the contacts
-    committed as sticking slip at this iterate ``ev``; mark in ``cycling`` those that
-    slipped at an earlier iterate of the step and stick again at this one. True if any
-    does."""
+    """Record in ``slipped`` (n_c + 1: the contacts, then the slider) which of the closed
+    contacts committed as sticking slip at this iterate ``ev``; mark in ``cycling`` those
+    that slipped at an earlier iterate of the step and stick again at this one (an open
+    contact neither sticks nor slips). True if any does."""
     n_c = history.stick.shape[0]
     found = False
     for c in range(n_c + 1):
         committed = history.stick[c] if c < n_c else history.slider[2] > 0.5
+        closed = ev.F_n[c] > 0.0 if c < n_c else True
         sticks = ev.stick[c] if c < n_c else ev.slider_stick
-        if committed and not sticks:
+        if not (committed and closed):
+            continue
+        if not sticks:
             slipped[c] = True
-        elif committed and slipped[c]:
+        elif slipped[c]:
             cycling[c] = True
             found = True
     return found

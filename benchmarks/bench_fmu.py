@@ -9,7 +9,8 @@ Each cost is the fastest of ``repeat`` runs in alternating order (the machine is
 wall time and (``*_cpu_us``) the process's CPU time, the fairer number on a loaded
 machine; ``substeps_mean`` is the mean sub-steps per step of the API run.
 
-- ``api_step_us``: ``LeafSpring.step`` and reading its outputs, same z(t).
+- ``api_step_us``: ``LeafSpring.step`` and reading its outputs, same z(t), with the
+  FMU's default step control (``substeps.longest_trial``).
 - ``fmu_step_us``: fmi2SetReal(z, vz) + fmi2DoStep + fmi2GetReal(all outputs) through
   the FMU, called as a C master calls them (value-reference and value buffers made once;
   fmpy's list-converting ``getReal``/``setReal`` would add the cost of making them at
@@ -38,6 +39,9 @@ from bench_model import reference_ms
 import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.fmu.bundle import bundle_name
+from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+
+FMU_STEP_CONTROL = StepControl(longest_trial=FMU_LONGEST_TRIAL)   # the FMU's default
 
 H = 1e-3
 OUTPUT_KEYS = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -59,7 +63,7 @@ def seat_motion(n, frequency=5.0, amplitude=3e-3):
 def time_api(design, z):
     """Direct API: step, then read every output (as the FMU loop reads all of them; the
     stiffness computed within the step, as the FMU does once the master reads it)."""
-    spring = LeafSpring(design)
+    spring = LeafSpring(design, step_control=FMU_STEP_CONTROL)   # stepped as the FMU steps
     spring.quasi_static([0.0, z[0]])
     start, cpu = time.perf_counter(), time.process_time()
     substeps = 0

@@ -334,16 +334,22 @@ def _mask(ev):
 
 @callee
 def stick_slip_cycles(history, ev, slipped, cycling) -> bool:
-    """Record in ``slipped`` (n_c + 1: the contacts, then the slider) which of the closed
-    contacts committed as sticking slip at this iterate ``ev``; mark in ``cycling`` those
-    that slipped at an earlier iterate of the step and stick again at this one (an open
-    contact neither sticks nor slips). True if any does."""
+    """Record in ``slipped`` (n_c + 3: the contacts, the slider, the shackle link's two
+    pins) which of the closed friction contacts committed as sticking slip at this
+    iterate ``ev``; mark in ``cycling`` those that slipped at an earlier iterate of the
+    step and stick again at this one (an open contact neither sticks nor slips). True if
+    any does."""
     n_c = history.stick.shape[0]
     found = False
-    for c in range(n_c + 1):
-        committed = history.stick[c] if c < n_c else history.slider[2] > 0.5
-        closed = ev.F_n[c] > 0.0 if c < n_c else True
-        sticks = ev.stick[c] if c < n_c else ev.slider_stick
+    for c in range(n_c + 3):
+        if c < n_c:
+            committed, closed, sticks = history.stick[c], ev.F_n[c] > 0.0, ev.stick[c]
+        elif c == n_c:
+            committed, closed, sticks = history.slider[2] > 0.5, True, ev.slider_stick
+        else:
+            j = c - n_c - 1
+            committed, closed = history.slider[7 + j] > 0.5, ev.pin_N[j] != 0.0
+            sticks = ev.pin_stick[j]
         if not (committed and closed):
             continue
         if not sticks:
@@ -356,8 +362,9 @@ def stick_slip_cycles(history, ev, slipped, cycling) -> bool:
 
 @callee
 def broken_away(history, cycling):
-    """``history`` with the contacts (and the slider, last) marked in ``cycling`` sliding
-    from the step's start: the static limit was passed within the step."""
+    """``history`` with the contacts, the slider and the pins marked in ``cycling``
+    (``stick_slip_cycles``) sliding from the step's start: the static limit was passed
+    within the step."""
     stick, slider = history.stick.copy(), history.slider.copy()
     n_c = stick.shape[0]
     for c in range(n_c):
@@ -365,6 +372,9 @@ def broken_away(history, cycling):
             stick[c] = False
     if cycling[n_c]:
         slider[2] = 0.0
+    for j in range(2):
+        if cycling[n_c + 1 + j]:
+            slider[7 + j] = 0.0
     return History(history.f, history.S, stick, history.elem, slider)
 
 
@@ -412,7 +422,7 @@ def newton_solve(trial, start, f0, h, quasi_static, control, jacobian, system, h
     res = np.zeros(n)
     last_res = res
     norm, scale = np.inf, 0.0
-    slipped = np.zeros(history.stick.shape[0] + 1, dtype=np.bool_)
+    slipped = np.zeros(history.stick.shape[0] + 3, dtype=np.bool_)
     cycling = np.zeros_like(slipped)
     for it in range(max_iter):
         if it > 0:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numba
@@ -94,7 +95,7 @@ def main() -> None:
     floor = substeps * (residual + solve_us) + tangent + lu_us + solve_us
     print(json.dumps({
         "benchmark": "least cost of a sub-stepped 1 ms FMU step, taper-4leaf 5 Hz ±3 mm",
-        "machine": {"load_avg_1min": __import__("os").getloadavg()[0],
+        "machine": {"load_avg_1min": os.getloadavg()[0],
                     "reference_loop_ms": reference_ms()},
         "unknowns": int(n), "band": [int(kl), int(ku)],
         "substeps_per_step_mean": round(substeps, 2),

@@ -382,12 +382,13 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
             work0, gap0, damping_f0, rates0, substeps_most):
     """One step of size h (s) from (u0, v0, a0) (n_all,) with internal force f0 while the
     seat ramps to z_end (and x_end if prescribed) and its rotation to rot_end (rad,
-    counter-clockwise in x–z: the model's sign, = −pitch), taken whole (``take_step``;
-    in the equal parts ``substeps.trial_parts`` of the control's longest_trial if it is
-    longer) and, if it wants sub-steps (``substeps.substeps_wanted``: a transition in it,
-    or the largest local error estimate of its parts), taken again from its start in m
-    equal sub-steps in the same call (the seat ramping linearly across them), m at most
-    min(substeps_most, the control's max_substeps). Quasi-static steps are taken whole.
+    counter-clockwise in x–z: the model's sign, = −pitch), in the equal parts
+    ``substeps.trial_parts`` of the control's longest_trial (one part if the step is not
+    longer), each taken whole (``take_step``) and, if it wants sub-steps
+    (``substeps.substeps_wanted``: a transition in it, or its local error estimate), taken
+    again from its start in m equal sub-steps in the same call (the seat ramping linearly
+    across them), parts × m at most min(substeps_most, the control's max_substeps).
+    Quasi-static steps are taken whole.
 
     lu/piv: the kept factorised Jacobian, valid if ``have_lu``, for steps of size h_lu
     (s; any size quasi-statically); constants (``StepConstants``): the
@@ -412,52 +413,66 @@ def advance(u0, v0, a0, f0, dudz0, energy0, z_end, x_end, rot_end, h, quasi_stat
     iz, ix, ir = idx[SEAT_Z], idx[SEAT_X], system.clamp.seat[2]
     most = 1 if quasi_static else max(1, min(substeps_most, control.max_substeps))
     parts = trial_parts(h, control.longest_trial, most)
-    m = parts
+    h_part = h / parts
     z0, x0, r0 = u0[iz], u0[ix], u0[ir]
-    its_all = 0
-    for attempt in range(2):                # whole (or in parts), then in the sub-steps it wants
-        h_sub = h / m
-        jac = Jacobian(lu, piv, have_lu and (quasi_static or h_lu == h_sub))
-        start, new = (u0, v0, a0, f0, dudz0, energy0, local0, work0, gap0, damping_f0,
-                      rates0), history
-        before = history
-        event = False
-        error = 0.0
-        for i in range(1, m + 1):
-            zi, xi, ri = z_end, x_end, rot_end
-            if m > 1:
-                zi = z0 + (z_end - z0) * i / m
-                xi = x0 + (x_end - x0) * i / m
-                ri = r0 + (rot_end - r0) * i / m
-            (u_s, v_s, a_s, f_s, dudz_s, energy_s, local_s, work_s, gap_s, damping_s,
-             rates_s) = start
-            status, its, norm, scale, carried, jac, hist_i, event_i = take_step(
-                u_s, v_s, a_s, f_s, dudz_s, energy_s, zi, xi, ri, h_sub, quasi_static, jac,
-                constants, new, layout, local_s, work_s, gap_s, damping_s, rates_s)
-            its_all += its
-            if status != CONVERGED:
-                return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv,
-                                  jac.have, stick, elem, slider, np.nan, m, history, h_sub)
-            before, new = new, hist_i
-            event = event or event_i
-            a_start = start[2]
-            start = carried_start(carried, layout)
-            if attempt == 0:
-                error = max(error, local_error(a_start, start[2], h_sub, control.beta,
-                                               system.n))
-        if attempt == 1 or most == 1:
-            break
-        wanted = substeps_wanted(event, error, control.substep_tolerance,
-                                 control.event_substeps, most // parts)
-        if wanted == 1:
-            break
-        m = parts * wanted
+    its_all, taken, m = 0, 0, 1
+    start, new, before = (u0, v0, a0, f0, dudz0, energy0, local0, work0, gap0, damping_f0,
+                          rates0), history, history
+    lu_k, piv_k, have_k, h_k = lu, piv, have_lu, h_lu     # the Jacobian kept, its step size
+    jac = Jacobian(lu, piv, have_lu)
+    carried = np.zeros(0)
+    for p in range(parts):                  # each part a trial of its own
+        z_a, x_a, r_a = z0, x0, r0
+        z_b, x_b, r_b = z_end, x_end, rot_end
+        if parts > 1:
+            z_a, x_a, r_a = (z0 + (z_end - z0) * p / parts, x0 + (x_end - x0) * p / parts,
+                             r0 + (rot_end - r0) * p / parts)
+            if p + 1 < parts:
+                z_b, x_b, r_b = (z0 + (z_end - z0) * (p + 1) / parts,
+                                 x0 + (x_end - x0) * (p + 1) / parts,
+                                 r0 + (rot_end - r0) * (p + 1) / parts)
+        part_start, part_history = start, new
+        m = 1
+        for attempt in range(2):            # whole, then in the sub-steps it wants
+            h_sub = h_part / m
+            jac = Jacobian(lu_k, piv_k, have_k and (quasi_static or h_k == h_sub))
+            start, new, before = part_start, part_history, part_history
+            event = False
+            for i in range(1, m + 1):
+                zi, xi, ri = z_b, x_b, r_b
+                if m > 1:
+                    zi = z_a + (z_b - z_a) * i / m
+                    xi = x_a + (x_b - x_a) * i / m
+                    ri = r_a + (r_b - r_a) * i / m
+                (u_s, v_s, a_s, f_s, dudz_s, energy_s, local_s, work_s, gap_s, damping_s,
+                 rates_s) = start
+                status, its, norm, scale, carried, jac, hist_i, event_i = take_step(
+                    u_s, v_s, a_s, f_s, dudz_s, energy_s, zi, xi, ri, h_sub, quasi_static, jac,
+                    constants, new, layout, local_s, work_s, gap_s, damping_s, rates_s)
+                its_all += its
+                if status != CONVERGED:
+                    return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv,
+                                      jac.have, stick, elem, slider, np.nan, parts * m, history,
+                                      h_sub)
+                before, new = new, hist_i
+                event = event or event_i
+                start = carried_start(carried, layout)
+            if attempt == 1 or most == 1:
+                break
+            m = substeps_wanted(event, local_error(part_start[2], start[2], h_part, control.beta,
+                                                   system.n),
+                                control.substep_tolerance, control.event_substeps, most // parts)
+            if m == 1:
+                break
+        taken += m
+        lu_k, piv_k, have_k, h_k = jac.lu, jac.piv, jac.have, h_part / m
     out = carried_part(carried, layout, C_OUTPUTS)
-    out[out.shape[0] + B_SUBSTEPS] = m
-    stiffness = static_stiffness(start[0], h / m, system, before, iz) if with_stiffness else np.nan
+    out[out.shape[0] + B_SUBSTEPS] = taken
+    stiffness = (static_stiffness(start[0], h_part / m, system, before, iz) if with_stiffness
+                 else np.nan)
     return StepResult(status, its_all, norm, scale, carried, jac.lu, jac.piv, jac.have,
                       unchanged_or(stick, new.stick), elem,
-                      unchanged_or(slider, new.slider), stiffness, m, before, h / m)
+                      unchanged_or(slider, new.slider), stiffness, taken, before, h_part / m)
 
 
 @inlined

@@ -16,12 +16,12 @@ A dynamic step of size h is taken whole first. It is taken again as m equal sub-
 m is capped at MAX_SUBSTEPS. Quasi-static steps are never sub-stepped. The constants
 come from the convergence study in docs/time_step.md.
 
-A step longer than ``StepControl.longest_trial`` is tried in the fewest equal parts no
-longer than it instead of whole, and the error estimate is the largest of the parts':
-a trial of 1 ms damps and dephases the leaves' ringing (~200 Hz, ωh ≈ 1.3 rad) enough
-to hide from its own estimate what the sub-steps would resolve. The API leaves the trial
-to the caller's step (unbounded); the FMU, whose master's communication step is not
-chosen for the leaves, tries at most FMU_LONGEST_TRIAL.
+A step longer than ``StepControl.longest_trial`` is taken in the fewest equal parts no
+longer than it, each part a trial of its own, sub-stepped as it wants: a trial of 1 ms
+damps and dephases the leaves' ringing (~200 Hz, ωh ≈ 1.3 rad) enough to hide from its
+own estimate what the sub-steps would resolve. The API leaves the trial to the caller's
+step (unbounded); the FMU, whose master's communication step is not chosen for the
+leaves, takes parts of at most FMU_LONGEST_TRIAL.
 """
 from __future__ import annotations
 
@@ -41,8 +41,8 @@ FMU_LONGEST_TRIAL = 5e-4   # s: the FMU's longest dynamic step tried whole (docs
 class StepControl:
     """The sub-stepping of dynamic steps: local error tolerance (m), sub-steps of a step
     with a transition, most sub-steps of a step (1: no sub-stepping), the longest step
-    tried whole (s; a longer one is tried in equal parts, as many as max_substeps
-    allows)."""
+    tried whole (s; a longer one is taken in equal parts, each tried and sub-stepped on
+    its own, as many parts as max_substeps allows)."""
     tolerance: float = ERROR_TOLERANCE
     event_substeps: int = EVENT_SUBSTEPS
     max_substeps: int = MAX_SUBSTEPS

@@ -276,10 +276,10 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     assert default.result.substeps.max() > 1
     # This peak is a chaotic function of the input: amplitudes 0.3 um apart (k * 1e-4 of
     # 3 mm) move the converged peak by more than 0.5 % (measured 1.27 %). The FMU at a 1 ms
-    # communication step (200 steps per cycle) with its default step control (no part of
-    # a step longer than 0.5 ms tried whole) is compared over the same five inputs: the
-    # means agree within 1 % (measured -0.49 %; with 1 ms trials -0.69 %; single inputs
-    # scatter as the reference does, docs/time_step.md).
+    # communication step (200 steps per cycle) with its default step control (steps in
+    # parts of at most 0.5 ms) is compared over the same five inputs: the means agree
+    # within 1 % (measured -0.54 %; with 1 ms trials -0.69 %; single inputs scatter as
+    # the reference does, docs/time_step.md).
     amplitudes = [a * (1.0 + k * 1e-4) for k in (-2, -1, 1, 2)]
     converged = [finer] + [rig.dynamic_stress(uniform, preload, f, ak, 3, 12800).max_von_mises
                            for ak in amplitudes]

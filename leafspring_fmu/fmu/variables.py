@@ -174,8 +174,8 @@ def fmu_variables(design: Design) -> tuple[Variable, ...]:
                  "most sub-steps of a communication step (1: none, every step whole: the "
                  "cost of one step, the error of the step size)", min=1, start=MAX_SUBSTEPS),
         Variable("substeps.longest_trial", "parameter", "fixed", "Real",
-                 "longest part of a communication step tried whole before the sub-steps are "
-                 "chosen (a longer step is tried in equal parts; docs/time_step.md)",
+                 "longest part of a communication step tried whole (a longer step is taken "
+                 "in equal parts, each sub-stepped as it needs; docs/time_step.md)",
                  "s", min=0.0, start=FMU_LONGEST_TRIAL),
     ]
     return tuple(v)

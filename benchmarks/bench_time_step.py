@@ -9,9 +9,16 @@ default sub-stepping: no part of a step longer than ``FMU_LONGEST_TRIAL`` tried 
 the wall time and mean sub-steps of each. Writes docs/time_step.csv and
 docs/time_step.png and prints the rows as JSON. ``--fmu-only`` runs the FMU-sampled
 rows only, for every ``--longest-trial-ms`` given, and prints them (no files).
+``--ensemble`` measures how well the 5 Hz ±3 mm peak is defined: ``rig.dynamic_stress``
+for the amplitudes 3 mm·(1 + k·10⁻⁴), k = −2 … 2, converged (uniform 6400 and 12 800
+steps per cycle), as the FMU steps it at 1 ms (its default, and 1 ms trials) and as the
+stress command does (400 steps per cycle); each set's peaks, mean and standard
+deviation, and each mean against the converged one with the standard error of the
+difference (no files).
 
     python benchmarks/bench_time_step.py [--levels 7] [--out docs] [--figure-only]
     python benchmarks/bench_time_step.py --fmu-only [--longest-trial-ms 0.5,1000]
+    python benchmarks/bench_time_step.py --ensemble
 """
 from __future__ import annotations
 
@@ -54,6 +61,38 @@ def measure(spring, frequency, amplitude, t, z) -> dict:
             "steps": len(t) - 1}
 
 
+def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
+    """The ``--ensemble`` measurement (see the module docstring)."""
+    springs = {
+        "converged 6400": (LeafSpring("taper-4leaf", step_control=StepControl.off()), 6400),
+        "converged 12800": (LeafSpring("taper-4leaf", step_control=StepControl.off()), 12800),
+        "fmu 1 ms": (LeafSpring("taper-4leaf",
+                                step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL)),
+                     round(1.0 / (frequency * FMU_STEP))),
+        "fmu 1 ms, 1 ms trials": (LeafSpring("taper-4leaf"), round(1.0 / (frequency * FMU_STEP))),
+        "stress command": (LeafSpring("taper-4leaf"), SPC),
+    }
+    sets = {}
+    for name, (spring, spc) in springs.items():
+        peaks = np.array([rig.dynamic_stress(spring, PRELOAD, frequency,
+                                             amplitude * (1.0 + k * 1e-4), CYCLES,
+                                             spc).max_von_mises / 1e6 for k in (-2, -1, 0, 1, 2)])
+        sets[name] = peaks
+        print(json.dumps({"set": name, "steps_per_cycle": spc,
+                          "peaks_MPa": [round(float(x), 2) for x in peaks]}), flush=True)
+    ref = sets["converged 12800"]
+    summary = {}
+    for name, peaks in sets.items():
+        se = np.sqrt((peaks.var(ddof=1) + ref.var(ddof=1)) / len(peaks)) / ref.mean()
+        summary[name] = {"mean_MPa": round(float(peaks.mean()), 2),
+                         "std_percent": round(float(100 * peaks.std(ddof=1) / peaks.mean()), 2),
+                         "range_percent": round(float(100 * np.ptp(peaks) / peaks.mean()), 2),
+                         "mean_vs_converged_percent": round(float(100 * (peaks.mean() / ref.mean() - 1)), 2),
+                         "standard_error_percent": round(float(100 * se), 2)}
+    return {"frequency_Hz": frequency, "amplitude_mm": amplitude * 1e3,
+            "amplitude_steps": "k * 1e-4, k = -2..2", "sets": summary}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", type=int, default=7, help="uniform refinements 400·2^k, k < levels")
@@ -64,7 +103,12 @@ def main(argv=None) -> int:
                         help="only the FMU-sampled sub-stepped runs, printed (no files)")
     parser.add_argument("--longest-trial-ms", default=f"{FMU_LONGEST_TRIAL * 1e3:g}",
                         help="with --fmu-only: comma-separated longest trials (ms)")
+    parser.add_argument("--ensemble", action="store_true",
+                        help="how well the 5 Hz +-3 mm peak is defined (printed, no files)")
     args = parser.parse_args(argv)
+    if args.ensemble:
+        print(json.dumps(ensemble(), indent=1))
+        return 0
     if args.fmu_only:
         for trial_ms in map(float, args.longest_trial_ms.split(",")):
             spring = LeafSpring("taper-4leaf",

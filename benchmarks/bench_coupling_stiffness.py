@@ -18,7 +18,7 @@ import json
 import numpy as np
 
 from leafspring_fmu import LeafSpring
-from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+from leafspring_fmu.substeps import StepControl
 
 PRELOAD, FREQUENCY, HALF_TRAVEL, DURATION = 50.03e-3, 3.0, 4.5e-3, 0.4   # m, Hz, m, s
 DELTA = 1e-6        # m: the end deflection's change of the central difference
@@ -27,7 +27,7 @@ EVERY = 0.04        # s
 
 def measure(h: float) -> dict:
     """The samples of one step size h (s)."""
-    spring = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    spring = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
     spring.quasi_static([0.0, PRELOAD])
     every = int(round(EVERY / h))
     rows = []

@@ -39,9 +39,8 @@ from bench_model import reference_ms
 import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.fmu.bundle import bundle_name
-from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+from leafspring_fmu.substeps import StepControl
 
-FMU_STEP_CONTROL = StepControl(longest_trial=FMU_LONGEST_TRIAL)   # the FMU's default
 
 H = 1e-3
 OUTPUT_KEYS = ("Fz", "Fx", "My", "front_eye_Fx", "front_eye_Fz", "rear_eye_Fx", "rear_eye_Fz",
@@ -63,7 +62,7 @@ def seat_motion(n, frequency=5.0, amplitude=3e-3):
 def time_api(design, z):
     """Direct API: step, then read every output (as the FMU loop reads all of them; the
     stiffness computed within the step, as the FMU does once the master reads it)."""
-    spring = LeafSpring(design, step_control=FMU_STEP_CONTROL)   # stepped as the FMU steps
+    spring = LeafSpring(design, step_control=StepControl.fmu())   # stepped as the FMU steps
     spring.quasi_static([0.0, z[0]])
     start, cpu = time.perf_counter(), time.process_time()
     substeps = 0

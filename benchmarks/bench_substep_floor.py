@@ -27,7 +27,7 @@ from leafspring_fmu import LeafSpring
 from leafspring_fmu.assembly import RESIDUAL_ONLY, TANGENT, assemble_system
 from leafspring_fmu.solver import factor, solve
 from leafspring_fmu.structure import history_arrays
-from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+from leafspring_fmu.substeps import StepControl
 
 PRELOAD, FREQUENCY, AMPLITUDE, STEP = 50.03e-3, 5.0, 3e-3, 1e-3
 
@@ -71,7 +71,7 @@ def main() -> None:
     parser.add_argument("--design", default="taper-4leaf")
     parser.add_argument("--reps", type=int, default=2000)
     args = parser.parse_args()
-    spring = LeafSpring(args.design, step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    spring = LeafSpring(args.design, step_control=StepControl.fmu())
     spring.quasi_static([0.0, PRELOAD])
     t = np.arange(0.0, 0.3 + 1e-12, STEP)
     run = spring.dynamic(t, PRELOAD + AMPLITUDE * np.sin(2 * np.pi * FREQUENCY * t))

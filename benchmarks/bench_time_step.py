@@ -63,14 +63,15 @@ def measure(spring, frequency, amplitude, t, z) -> dict:
 
 def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
     """The ``--ensemble`` measurement (see the module docstring)."""
+    uniform, default = (LeafSpring("taper-4leaf", step_control=StepControl.off()),
+                        LeafSpring("taper-4leaf"))
     springs = {
-        "converged 6400": (LeafSpring("taper-4leaf", step_control=StepControl.off()), 6400),
-        "converged 12800": (LeafSpring("taper-4leaf", step_control=StepControl.off()), 12800),
-        "fmu 1 ms": (LeafSpring("taper-4leaf",
-                                step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL)),
+        "converged 6400": (uniform, 6400),
+        "converged 12800": (uniform, 12800),
+        "fmu 1 ms": (LeafSpring("taper-4leaf", step_control=StepControl.fmu()),
                      round(1.0 / (frequency * FMU_STEP))),
-        "fmu 1 ms, 1 ms trials": (LeafSpring("taper-4leaf"), round(1.0 / (frequency * FMU_STEP))),
-        "stress command": (LeafSpring("taper-4leaf"), SPC),
+        "fmu 1 ms, 1 ms trials": (default, round(1.0 / (frequency * FMU_STEP))),
+        "stress command": (default, SPC),
     }
     sets = {}
     for name, (spring, spc) in springs.items():
@@ -124,7 +125,7 @@ def main(argv=None) -> int:
         return 0
     uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
     adaptive = LeafSpring("taper-4leaf")
-    fmu = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    fmu = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
     rows = []
     for f, a in CASES:
         for k in range(args.levels):

@@ -49,6 +49,12 @@ class StepControl:
     longest_trial: float = float("inf")
 
     @classmethod
+    def fmu(cls) -> "StepControl":
+        """The FMU's default (its parameters' start values): steps taken in parts of at
+        most FMU_LONGEST_TRIAL, the rest as the API's default."""
+        return cls(longest_trial=FMU_LONGEST_TRIAL)
+
+    @classmethod
     def off(cls) -> "StepControl":
         """Every step taken whole (a uniform step: the reference of a convergence study)."""
         return cls(tolerance=float("inf"), event_substeps=1, max_substeps=1)
@@ -82,6 +88,7 @@ def trial_parts(h, longest_trial, most) -> int:
     most ``most``."""
     if not h > longest_trial:
         return 1
+    # (1 - 1e-12): a step of 2·longest_trial in round-off is two parts, not three
     return min(most, int(np.ceil(h / longest_trial * (1.0 - 1e-12))))
 
 

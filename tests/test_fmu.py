@@ -24,10 +24,10 @@ from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.cli import main
 from leafspring_fmu.design import design_path
 from leafspring_fmu.fmu.bundle import bundle_name
-from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+from leafspring_fmu.substeps import StepControl
 
 H = 1e-3                  # communication step (s)
-FMU_STEP_CONTROL = StepControl(longest_trial=FMU_LONGEST_TRIAL)   # the FMU's default sub-stepping
+FMU_STEP_CONTROL = StepControl.fmu()   # the FMU's default sub-stepping
 DISCARD = 2               # fmi2Discard
 FMI2_ERROR = 3
 OUTPUTS = ["Fz", "Fx", "My", "front_eye.Fx", "front_eye.Fz", "rear_eye.Fx", "rear_eye.Fz",

@@ -333,8 +333,8 @@ def test_a_contact_at_its_static_limit_breaks_away_instead_of_failing():
     # t = 0.248 s, the step cut to 1.4e-8 s with the iterates cycling on contact 2.
     # The contact now breaks away (solver.broken_away); the run goes through and its
     # energy balance closes.
-    from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
-    spring = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    from leafspring_fmu.substeps import StepControl
+    spring = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
     spring.quasi_static([0.0, 50.03e-3])
     t = np.arange(0.0, 0.26 + 1e-12, 2.5e-4)
     r = spring.dynamic(t, 50.03e-3 + 4.5e-3 * (1.0 - np.cos(2 * np.pi * 3.0 * t)))

@@ -265,7 +265,7 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     # (the step-converged peak), and the default 400 steps per cycle with the sub-steps
     # of substeps.py is within 0.5 % of it (without them it is 1.5 % low, docs/time_step.md).
     from leafspring_fmu import LeafSpring
-    from leafspring_fmu.substeps import FMU_LONGEST_TRIAL, StepControl
+    from leafspring_fmu.substeps import StepControl
     preload, f, a = 50.03e-3, 5.0, 3e-3
     uniform = LeafSpring("taper-4leaf", step_control=StepControl.off())
     fine, finer = (rig.dynamic_stress(uniform, preload, f, a, 3, spc).max_von_mises
@@ -284,7 +284,7 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     converged = [finer] + [rig.dynamic_stress(uniform, preload, f, ak, 3, 12800).max_von_mises
                            for ak in amplitudes]
     assert max(converged) - min(converged) > 5e-3 * finer
-    fmu_like = LeafSpring("taper-4leaf", step_control=StepControl(longest_trial=FMU_LONGEST_TRIAL))
+    fmu_like = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
     at_1ms = [rig.dynamic_stress(fmu_like, preload, f, ak, 3, 200).max_von_mises
               for ak in [a] + amplitudes]
     assert np.mean(at_1ms) == pytest.approx(np.mean(converged), rel=1e-2)

@@ -5,14 +5,19 @@ Mises stress after the ramp-in cycle and the loop energy of the last cycle (the 
 at the seat over it, J) with uniform steps of 400·2^k steps per cycle (no sub-steps,
 ``StepControl.off()``), with the default sub-stepping at 400 steps per cycle (the
 command's default), and sampled every 1 ms as an FMU master steps it (without sub-steps, and with the FMU's
-default sub-stepping: no part of a step longer than ``FMU_LONGEST_TRIAL`` tried whole);
+default sub-stepping: no part of a step longer than ``FMU_LONGEST_TRIAL`` tried whole;
+the samples linear between them, as a master that knows the next sample would give
+``vz``);
 the wall time and mean sub-steps of each. Writes docs/time_step.csv and
 docs/time_step.png and prints the rows as JSON. ``--fmu-only`` runs the FMU-sampled
-rows only, for every ``--longest-trial-ms`` given, and prints them (no files).
+rows only, for every ``--longest-trial-ms`` given, and prints them with the peak of the FMU
+driven by a master that gives the excitation's z and vz at every communication point
+(``rig.cosimulated_stress``; no files).
 ``--ensemble`` measures how well the 5 Hz ±3 mm peak is defined: ``rig.dynamic_stress``
 for the amplitudes 3 mm·(1 + k·10⁻⁴), k = −2 … 2, converged (uniform 6400 and 12 800
-steps per cycle), as the FMU steps it at 1 ms (its default, and 1 ms trials) and as the
-stress command does (400 steps per cycle); each set's peaks, mean and standard
+steps per cycle), as the FMU steps it at 1 ms (with z and vz from the master; on the
+1 ms samples with its default, and with 1 ms trials) and as the stress command does (400
+steps per cycle); each set's peaks, mean and standard
 deviation, and each mean against the converged one with the standard error of the
 difference (no files).
 
@@ -61,6 +66,16 @@ def measure(spring, frequency, amplitude, t, z) -> dict:
             "steps": len(t) - 1}
 
 
+def peak_MPa(spring, frequency, amplitude, steps_per_cycle) -> float:
+    """``rig.dynamic_stress``'s peak at ``steps_per_cycle``, or (None) the FMU's at 1 ms
+    for a master that gives z and vz at every communication point
+    (``rig.cosimulated_stress``)."""
+    if steps_per_cycle is None:
+        return rig.cosimulated_stress(spring, PRELOAD, frequency, amplitude, CYCLES, FMU_STEP) / 1e6
+    return rig.dynamic_stress(spring, PRELOAD, frequency, amplitude, CYCLES,
+                              steps_per_cycle).max_von_mises / 1e6
+
+
 def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
     """The ``--ensemble`` measurement (see the module docstring)."""
     uniform, default = (LeafSpring("taper-4leaf", step_control=StepControl.off()),
@@ -68,6 +83,8 @@ def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
     springs = {
         "converged 6400": (uniform, 6400),
         "converged 12800": (uniform, 12800),
+        "fmu 1 ms, z and vz from the master": (LeafSpring("taper-4leaf",
+                                                          step_control=StepControl.fmu()), None),
         "fmu 1 ms": (LeafSpring("taper-4leaf", step_control=StepControl.fmu()),
                      round(1.0 / (frequency * FMU_STEP))),
         "fmu 1 ms, 1 ms trials": (default, round(1.0 / (frequency * FMU_STEP))),
@@ -75,9 +92,8 @@ def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
     }
     sets = {}
     for name, (spring, spc) in springs.items():
-        peaks = np.array([rig.dynamic_stress(spring, PRELOAD, frequency,
-                                             amplitude * (1.0 + k * 1e-4), CYCLES,
-                                             spc).max_von_mises / 1e6 for k in (-2, -1, 0, 1, 2)])
+        peaks = np.array([peak_MPa(spring, frequency, amplitude * (1.0 + k * 1e-4), spc)
+                          for k in (-2, -1, 0, 1, 2)])
         sets[name] = peaks
         print(json.dumps({"set": name, "steps_per_cycle": spc,
                           "peaks_MPa": [round(float(x), 2) for x in peaks]}), flush=True)
@@ -119,6 +135,12 @@ def main(argv=None) -> int:
                 print(json.dumps({"frequency_Hz": f, "amplitude_mm": a * 1e3,
                                   "run": "fmu 1 ms sub-stepped", "longest_trial_ms": trial_ms,
                                   **measure(spring, f, a, t, z)}), flush=True)
+                start = time.perf_counter()
+                peak = peak_MPa(spring, f, a, None)
+                print(json.dumps({"frequency_Hz": f, "amplitude_mm": a * 1e3,
+                                  "run": "fmu 1 ms, z and vz from the master",
+                                  "longest_trial_ms": trial_ms, "peak_MPa": peak,
+                                  "wall_s": time.perf_counter() - start}), flush=True)
         return 0
     if args.figure_only:
         figure(read_rows(args.out / "time_step.csv"), args.out / "time_step.png")

@@ -25,6 +25,7 @@ from typing import Optional
 import numpy as np
 
 from . import durability, export
+from .outputs import STRESS_MAX
 
 MM = 1e-3
 MPA = 1e6
@@ -213,6 +214,39 @@ def sine_excitation(preload: float, amplitude: float, frequency: float, cycles: 
     phase = frequency * t                                  # cycles elapsed
     envelope = np.where(phase < 1.0, 0.5 * (1.0 - np.cos(np.pi * phase)), 1.0)
     return t, preload + amplitude * envelope * np.sin(2.0 * np.pi * phase)
+
+
+def sine_excitation_velocity(preload: float, amplitude: float, frequency: float,
+                             t) -> tuple[np.ndarray, np.ndarray]:
+    """``sine_excitation``'s deflection (m) and velocity (m/s) at the times t (s), arrays of
+    t's shape (closed form, the envelope's rate included)."""
+    phase = frequency * np.asarray(t, float)
+    ramp = phase < 1.0
+    w = np.where(ramp, 0.5 * (1.0 - np.cos(np.pi * phase)), 1.0)            # envelope
+    dw = np.where(ramp, 0.5 * np.pi * np.sin(np.pi * phase), 0.0)           # per unit phase
+    s, c = np.sin(2.0 * np.pi * phase), np.cos(2.0 * np.pi * phase)
+    return (preload + amplitude * w * s,
+            amplitude * frequency * (dw * s + 2.0 * np.pi * w * c))
+
+
+def cosimulated_stress(spring, preload: float, frequency: float, amplitude: float,
+                       cycles: int = 3, step: float = 1e-3) -> float:
+    """The peak von Mises stress (Pa, after the first cycle) of ``dynamic_stress``'s run as
+    the FMU computes it for a master at the communication step ``step`` (s) that gives, at
+    every communication point, the excitation's deflection and velocity (the FMU's ``z``
+    and ``vz``): initialised at the preload (``LeafSpring.preload``, the FMU's
+    initialization), each step goes to z + ż·h (the FMU's ``do_step``: ``advance``)."""
+    spring.reset()
+    spring.preload(preload)
+    n = int(round((cycles + 0.25) / (frequency * _check_positive("step", step, "s"))))
+    t = np.arange(n + 1) * step                          # to the crest of the last cycle
+    z, v = sine_excitation_velocity(preload, amplitude, frequency, t)
+    peak, settled = 0.0, t >= 1.0 / frequency
+    for k in range(n):
+        spring.advance(step, z[k] + v[k] * step)
+        if settled[k + 1]:
+            peak = max(peak, float(spring.state.outputs[STRESS_MAX]))
+    return peak
 
 
 @dataclass(frozen=True)

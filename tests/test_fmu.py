@@ -246,6 +246,29 @@ def test_fmu2slave_loop_reproduces_dynamic(fmu):
         assert_close(rows[:, j], reference(ref, name))
 
 
+def test_fmu_at_1ms_with_z_and_vz_from_the_master_is_rig_cosimulated_stress(fmu):
+    """A master that gives the seat's deflection and velocity at every communication point
+    (a vehicle model's axle states) drives the FMU to the numbers of
+    ``rig.cosimulated_stress``, the emulation docs/time_step.md measures the FMU's
+    convergence with: the peak stress after the first cycle, to round-off."""
+    from leafspring_fmu import rig
+    preload, f, a, cycles = 50.03e-3, 5.0, 3e-3, 1
+    ref = rig.cosimulated_stress(LeafSpring("taper-4leaf", step_control=FMU_STEP_CONTROL),
+                                 preload, f, a, cycles, H)
+    n = round((cycles + 0.25) / (f * H))
+    t = np.arange(n + 1) * H
+    z, vz = rig.sine_excitation_velocity(preload, a, f, t)
+    inst = Instance(fmu, "master")
+    inst.initialize({"z": z[0]})
+    peak = 0.0
+    for k in range(n):
+        assert inst.step({"z": z[k], "vz": vz[k]}) == 0
+        if t[k + 1] >= 1.0 / f:
+            peak = max(peak, inst.get(["stress.max"])[0])
+    inst.free()
+    assert peak == pytest.approx(ref, rel=1e-12)
+
+
 def test_every_way_of_reading_the_outputs_gives_the_same_values(fmu):
     """fmi2GetReal answers a list of outputs from the model's outputs vector in one
     gather; one output at a time, a list mixed with inputs (read variable by variable)

@@ -276,18 +276,18 @@ def test_peak_dynamic_stress_converges_with_the_time_step():
     assert default.result.substeps.max() > 1
     # This peak is a chaotic function of the input: amplitudes 0.3 um apart (k * 1e-4 of
     # 3 mm) move the converged peak by more than 0.5 % (measured 1.27 %). The FMU at a 1 ms
-    # communication step (200 steps per cycle) with its default step control (steps in
-    # parts of at most 0.5 ms) is compared over the same five inputs: the means agree
-    # within 1 % (measured -0.54 %; with 1 ms trials -0.69 %; single inputs scatter as
-    # the reference does, docs/time_step.md).
+    # communication step with its default step control (steps in parts of at most 0.5 ms),
+    # driven by a master that gives z and vz at every communication point
+    # (``rig.cosimulated_stress``, the FMU's own numbers: test_fmu.py), is compared over
+    # the same five inputs: the means agree within 0.5 % (measured -0.07 %, standard error
+    # 0.29 %; the single input k = 0 -0.15 %; docs/time_step.md).
     amplitudes = [a * (1.0 + k * 1e-4) for k in (-2, -1, 1, 2)]
     converged = [finer] + [rig.dynamic_stress(uniform, preload, f, ak, 3, 12800).max_von_mises
                            for ak in amplitudes]
     assert max(converged) - min(converged) > 5e-3 * finer
-    fmu_like = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
-    at_1ms = [rig.dynamic_stress(fmu_like, preload, f, ak, 3, 200).max_von_mises
-              for ak in [a] + amplitudes]
-    assert np.mean(at_1ms) == pytest.approx(np.mean(converged), rel=1e-2)
+    master = LeafSpring("taper-4leaf", step_control=StepControl.fmu())
+    at_1ms = [rig.cosimulated_stress(master, preload, f, ak) for ak in [a] + amplitudes]
+    assert np.mean(at_1ms) == pytest.approx(np.mean(converged), rel=5e-3)
 
 
 def test_max_stress_sits_beside_the_clamp_not_at_the_eyes(paper_run):

@@ -1,5 +1,6 @@
-"""Contact along the whole overlap of neighbouring leaves (beam fidelity), ``leaf_gaps``,
-and the refusal of free shapes whose leaves overlap.
+"""Contact along the whole overlap of neighbouring leaves (the beam fidelity; the modal
+fidelity's contact stations), ``leaf_gaps``, and the refusal of free shapes whose leaves
+overlap.
 
 References: an independent measurement of the gaps from the nodal displacements (the
 lower leaf's top fibre against the polyline of the upper leaf's bottom fibre); the
@@ -221,3 +222,61 @@ def test_modal_leaves_do_not_pass_through_each_other(tmp_path):
         spring.preload(z)
         lowest = min(lowest, spring.leaf_gaps()["gap"].min())
     assert -PENETRATION_LIMIT < lowest < 0.0
+
+
+def test_modal_contact_stations_along_the_overlap(tmp_path):
+    """The modal fidelity with contact stations 100 mm apart (``station_spacing``) on
+    multileaf-8, whose constant-thickness leaves nest along their whole length: stations in
+    every overlap, front and rear, from one element outside the clamp to one inside the tip
+    pad's area; in the free shape each station's gap is 0 (the nested faces); from the
+    rebound limit to 60 % of the jounce limit it equals the gap of the recovered 3D faces
+    at its section (``leaf_gaps``, measured on the mesh, within a chord's sagitta),
+    stations close with penalty penetration only and carry load next to the clamp, and
+    the force stays within 1.5 % of the pads-only model (measured −1.1 % at the rebound
+    limit, +0.3 … +0.7 % in jounce: the leaves of a graduated stack open between the
+    tips, docs/specification.md §4.2)."""
+    stations = LeafSpring("multileaf-8", fidelity="modal", quasi_static=True, cache_dir=tmp_path,
+                          station_spacing=0.1)
+    pads = LeafSpring("multileaf-8", fidelity="modal", quasi_static=True, cache_dir=tmp_path)
+    st, d = stations.structure, stations.design
+    n_pads = 2 * (len(d.leaves) - 1)
+    assert pads.structure.n_contacts == n_pads and st.n_contacts == n_pads + len(st.stations)
+    clamp_edge = d.geometry.clamp_length / 2
+    for k in range(1, len(d.leaves)):
+        for side in (1, -1):
+            x = sorted(side * st._mesh.leaves[k].x[s.lower_section]
+                       for s in st.stations if s.lower == k and s.side == side)
+            span = d.leaves[k].length(side) - 0.03 - clamp_edge      # to the pad's area
+            assert len(x) == int((span - 2 * 0.025) // 0.1) + 1
+            assert clamp_edge < x[0] < clamp_edge + 0.04 and x[-1] < clamp_edge + span
+
+    def station_and_face_gaps():
+        faces = stations.leaf_gaps()
+        gap = st.evaluate(stations.state.u, stations.state.v, stations.state, 1.0)["contact"]
+        pairs = []
+        for c, s in enumerate(st.stations, start=n_pads):
+            lm = st._mesh.leaves[s.lower]
+            x_top = lm.x[s.lower_section] + 0.5 * lm.thickness[s.lower_section] * lm.normal[s.lower_section, 0]
+            rows = faces[faces["lower"] == s.lower + 1]
+            pairs.append((gap.gap[c], gap.F_n[c], rows["gap"][np.argmin(np.abs(rows["x"] - x_top))]))
+        return np.array(pairs).T
+
+    g, _, _ = station_and_face_gaps()
+    assert np.abs(g).max() < 1e-12
+    lowest = np.inf
+    for z in np.linspace(-d.rebound_limit, 0.6 * d.jounce_limit, 5):
+        stations.preload(z)
+        pads.preload(z)
+        g, F_n, face = station_and_face_gaps()
+        assert np.abs(g - face).max() < SAGITTA
+        lowest = min(lowest, g.min())
+        assert stations.outputs()["Fz"] / pads.outputs()["Fz"] - 1 == pytest.approx(0.0, abs=0.015)
+    assert -PENETRATION_LIMIT < lowest < 0.0
+    assert F_n.max() > 100.0                                  # N: a station carries load
+    loaded = [st._mesh.leaves[s.lower].x[s.lower_section] for s, f in zip(st.stations, F_n) if f > 0]
+    assert np.abs(loaded).min() < clamp_edge + 0.04          # next to the clamp
+
+
+def test_station_spacing_must_be_positive(tmp_path):
+    with pytest.raises(DesignError, match=r"contact station spacing = -0.1 m: must be > 0"):
+        LeafSpring("multileaf-8", fidelity="modal", cache_dir=tmp_path, station_spacing=-0.1)

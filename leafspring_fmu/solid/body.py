@@ -33,13 +33,17 @@ _LEAF_ARRAYS = ("interface_positions", "stiffness", "mass", "frequencies", "node
                 "displacement", "stress")
 
 
-def design_hash(design: Design, resolution: Resolution, cutoff_hz: float) -> str:
+def design_hash(design: Design, resolution: Resolution, cutoff_hz: float,
+                station_spacing: float | None = None) -> str:
     """SHA-256 of everything the reduced bodies depend on (bump ``FORMAT_VERSION`` when
-    the mesh, element or reduction code changes what they contain)."""
-    key = repr((FORMAT_VERSION, [asdict(leaf) for leaf in design.leaves],
-                asdict(design.geometry), asdict(design.material), asdict(resolution),
-                float(cutoff_hz), PAD_LENGTH, PATCH_LENGTH))
-    return hashlib.sha256(key.encode()).hexdigest()
+    the mesh, element or reduction code changes what they contain); ``station_spacing``
+    (m, None: none) of the contact stations (``dummy.contact_stations``)."""
+    key = (FORMAT_VERSION, [asdict(leaf) for leaf in design.leaves],
+           asdict(design.geometry), asdict(design.material), asdict(resolution),
+           float(cutoff_hz), PAD_LENGTH, PATCH_LENGTH)
+    if station_spacing is not None:                 # the keys of bodies without stations stay
+        key += (float(station_spacing),)
+    return hashlib.sha256(repr(key).encode()).hexdigest()
 
 
 def save(path: str | Path, spring: ReducedSpring) -> None:
@@ -85,18 +89,21 @@ def default_cache_dir() -> Path:
 def cached_reduced_spring(design: Design, resolution: str | Resolution = "coarse",
                           cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                           cache_dir: str | Path | None = None,
-                          progress: bool = False) -> tuple[ReducedSpring, Path, bool]:
-    """The reduced spring from the cache, or reduced now and saved.
+                          progress: bool = False,
+                          station_spacing: float | None = None
+                          ) -> tuple[ReducedSpring, Path, bool]:
+    """The reduced spring from the cache, or reduced now and saved (with contact stations
+    ``station_spacing`` (m) apart, ``dummy.contact_stations``; None: none).
 
     Returns ``(spring, path, reused)``.
     """
     res = as_resolution(resolution)
-    digest = design_hash(design, res, cutoff_hz)
+    digest = design_hash(design, res, cutoff_hz, station_spacing)
     path = Path(cache_dir or default_cache_dir()) / f"{design.name}-{digest[:16]}.npz"
     if path.is_file():
         spring = load(path)
         if spring.design_hash == digest:
             return spring, path, True
-    spring = reduce_spring(design, res, cutoff_hz, digest, progress)
+    spring = reduce_spring(design, res, cutoff_hz, digest, progress, station_spacing)
     save(path, spring)
     return spring, path, False

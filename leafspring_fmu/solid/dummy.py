@@ -13,7 +13,11 @@ fixes the out-of-plane motion of the tied nodes (u_y = 0). The parts are
   massless, its thickness fills the gap to the leaf above, so pads just touch);
 - ``contact_front`` / ``contact_rear`` (leaves with a leaf below): the bottom-face nodes over
   ``PATCH_LENGTH`` centred on the point the pad of the leaf below touches; the node is
-  that point, so in the free shape it coincides with the pad's node.
+  that point, so in the free shape it coincides with the pad's node;
+- ``station{i}_front`` / ``station{i}_rear`` (with a station spacing, ``contact_stations``):
+  every node of mesh section i, the node on its neutral line; a rigid section (the beam's
+  plane section) where a lower leaf touches the leaf above between the clamp and its tip
+  pad, and the section of the leaf above it touches there.
 """
 from __future__ import annotations
 
@@ -77,9 +81,88 @@ def _leaf_parts(design: Design, lm: LeafMesh) -> list[DummyPart]:
     return parts
 
 
-def dummy_parts(design: Design, mesh: SolidMesh) -> tuple[DummyPart, ...]:
-    """All dummy parts, leaf by leaf; raises DesignError if two areas share a node."""
+@dataclass(frozen=True)
+class ContactStation:
+    """A contact station: section ``lower_section`` of leaf ``lower`` (its top face) against
+    section ``upper_section`` of the leaf above (its bottom face), on one side."""
+    lower: int                # leaf index, >= 1
+    side: int                 # +1 front, -1 rear
+    lower_section: int        # section index in the lower leaf's mesh
+    upper_section: int        # section index in the upper leaf's mesh
+
+    @property
+    def tag(self) -> str:
+        return "front" if self.side > 0 else "rear"
+
+
+def contact_stations(design: Design, mesh: SolidMesh, spacing: float | None,
+                     taken: set | None = None) -> list[ContactStation]:
+    """The contact stations of every pair of neighbouring leaves (lower leaves in order,
+    front then rear), ``spacing`` (m) apart along x from one element outside the clamp to
+    one element inside the lower leaf's tip pad area (None: none, the paper's dummy parts).
+    The stations of all pairs lie on one grid per side, so a section carries one station
+    for the leaf above and one for the leaf below. Each station takes the lower leaf's
+    section nearest to its grid point and the upper leaf's section nearest in the main-leaf
+    parameter s (both on one normal of the stack), of the sections not in ``taken``
+    ((leaf, section) pairs tied to other parts)."""
+    if spacing is None:
+        return []
+    if not spacing > 0.0:
+        raise DesignError(f"contact station spacing = {spacing!r} m: must be > 0 (or None: "
+                          "contacts at the tip pads only)")
+    taken = taken or set()
+    margin = mesh.resolution.element_length
+    first = 0.5 * design.geometry.clamp_length + margin
+    stations = []
+    for k in range(1, len(design.leaves)):
+        lower, upper = mesh.leaves[k], mesh.leaves[k - 1]
+        for side in (1, -1):
+            last = design.leaves[k].length(side) - PAD_LENGTH - margin
+            for d in np.arange(first, last + 1e-9, spacing):
+                i = _nearest_free(side * lower.x, d, k, taken)
+                j = _nearest_free(np.where(side * upper.x > 0, upper.s, np.inf), lower.s[i],
+                                  k - 1, taken)
+                stations.append(ContactStation(k, side, i, j))
+    return stations
+
+
+def _nearest_free(values: np.ndarray, target: float, leaf: int, taken: set) -> int:
+    order = np.argsort(np.abs(values - target))
+    return int(next(i for i in order if (leaf, int(i)) not in taken))
+
+
+def design_stations(design: Design, mesh: SolidMesh, spacing) -> list[ContactStation]:
+    """The contact stations of ``design`` on ``mesh`` (``contact_stations``) clear of the
+    clamp, eye, pad and patch areas: the stations ``dummy_parts`` ties."""
+    taken = set()
+    for p in (p for lm in mesh.leaves for p in _leaf_parts(design, lm)):
+        lm = mesh.leaves[p.leaf]
+        local = (np.asarray(p.nodes) - lm.first_node) // (lm.shape[1] * lm.shape[2])
+        taken.update((p.leaf, int(i)) for i in np.unique(local))
+    return contact_stations(design, mesh, spacing, taken)
+
+
+def station_parts(design: Design, mesh: SolidMesh, spacing) -> list[DummyPart]:
+    """The rigid sections of the contact stations (``design_stations``), one per section."""
+    sections = {}
+    for st in design_stations(design, mesh, spacing):
+        sections[(st.lower, st.lower_section)] = st.tag
+        sections[(st.lower - 1, st.upper_section)] = st.tag
+    out = []
+    for (k, i), tag in sorted(sections.items()):
+        lm = mesh.leaves[k]
+        mid = lm.shape[2] // 2
+        out.append(DummyPart(f"station{i}_{tag}", k, np.array([lm.x[i], lm.z[i]]),
+                             lm.nodes[i, :, mid].ravel()))
+    return out
+
+
+def dummy_parts(design: Design, mesh: SolidMesh,
+                station_spacing: float | None = None) -> tuple[DummyPart, ...]:
+    """All dummy parts, leaf by leaf, then the stations' rigid sections (``station_spacing``,
+    m; None: none); raises DesignError if two areas share a node."""
     parts = tuple(p for lm in mesh.leaves for p in _leaf_parts(design, lm))
+    parts += tuple(station_parts(design, mesh, station_spacing))
     tied = np.concatenate([p.nodes for p in parts])
     if len(np.unique(tied)) != len(tied):
         raise DesignError("solid mesh: dummy-part areas overlap (leaf lengths differ by less "

@@ -37,7 +37,9 @@ them out (for the error study, docs/solid.md "Modal fidelity in the spring model
 Contacts are the paper's dummy-part contacts: the pad node of leaf k (slave, no offset)
 against a rigid flat patch of leaf k − 1's contact dummy part (a master "segment" whose two
 ends are the same node with two offsets along the leaf's free tangent), through the beam
-fidelity's ``node_to_segment`` kernel. Mass: each leaf's Craig–Bampton mass in the free
+fidelity's ``node_to_segment`` kernel; with a station spacing also every contact station
+(``station_faces``): the lower leaf's rigid section, offset to its top face, against the
+flat patch of the upper leaf's section through its bottom face on the same normal. Mass: each leaf's Craig–Bampton mass in the free
 frame, constant and full (gyroscopic and frame-rotation terms left out); structural
 damping stiffness-proportional as the beam's.
 """
@@ -64,6 +66,8 @@ from .assembly import von_mises
 from .corotated import corotated_halves  # noqa: F401  (the kernel, also imported from here)
 from .body import cached_reduced_spring, design_hash, load as load_body
 from .reduction import DEFAULT_CUTOFF_HZ, ReducedSpring
+from .dummy import design_stations
+from .mesh import mesh_design, neutral_line
 from .spring import tip_contacts
 
 PATCH_HALF_LENGTH = 0.1   # m: half length of the rigid flat master patch (slip is mm)
@@ -249,6 +253,21 @@ def half_bodies(spring: ReducedSpring) -> HalfBodies:
                       tuple(out["stress"]), tuple(out["displacement"]), leak, H, off)
 
 
+def station_faces(design, mesh, station) -> tuple:
+    """Free-shape points (x, z) (m) of a contact station: the lower leaf's top face at its
+    section, the upper leaf's bottom face on the same normal of the stack (the point the
+    top face reaches when the gap between them closes), and that unit normal (the main
+    leaf's, upward)."""
+    lm = mesh.leaves[station.lower]
+    i = station.lower_section
+    normal = lm.normal[i]
+    top = np.array([lm.x[i], lm.z[i]]) + 0.5 * lm.thickness[i] * normal
+    x, z, n_u = neutral_line(design, station.lower - 1, lm.s[i])
+    bottom = (np.array([x, z]) - 0.5 * design.leaves[station.lower - 1].thickness(abs(float(x)))
+              * np.asarray(n_u))
+    return top, bottom, normal
+
+
 def shackle_link(structure, pivot_X0, eye_X0, pivot_dofs, eye_dofs) -> tuple:
     """(the shackle link, the slider's DOFs) of a structure: with a shackle (pivot_dofs
     given) a pinned axial link from the frame pin to the eye (``records.BeamLeaves``, no
@@ -290,14 +309,17 @@ class ModalStructure(CompiledStructure):
     friction. Options: ``resolution`` (coarse | medium | fine) and ``cutoff_hz`` of the reduction,
     ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g. one shipped
     in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
-    path terms (the plain linear body in each chord frame, for the error study)."""
+    path terms (the plain linear body in each chord frame, for the error study);
+    ``station_spacing`` (m; None: the tip pads only) adds contact stations along every
+    overlap (``dummy.contact_stations``: rigid sections, top face against bottom face, after
+    the pad contacts), at 15–20 times the cost of a step (docs/solid.md)."""
 
     fidelity = "modal"
 
     def __init__(self, design, integrator, seat_x_prescribed: bool, *,
                  resolution: str = "coarse", cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                  reduced_body: Optional[str | Path] = None, cache_dir: Optional[str | Path] = None,
-                 second_order: bool = True):
+                 second_order: bool = True, station_spacing: Optional[float] = None):
         self.design = d = design
         self.second_order = bool(second_order)
         problems = []
@@ -319,14 +341,18 @@ class ModalStructure(CompiledStructure):
         if reduced_body is not None:
             self.reduced = load_body(reduced_body)
             self.reduced_body_path, self.reduced_body_reused = Path(reduced_body), True
-            expected = design_hash(d, self.reduced.resolution, self.reduced.cutoff_hz)
+            expected = design_hash(d, self.reduced.resolution, self.reduced.cutoff_hz,
+                                   station_spacing)
             if self.reduced.design_hash != expected:
                 raise DesignError(f"reduced_body = {str(reduced_body)!r}: reduced from another design "
-                                  f"(hash {self.reduced.design_hash[:16]}, this design's "
-                                  f"{expected[:16]}); reduce it again")
+                                  f"or station spacing (hash {self.reduced.design_hash[:16]}, this "
+                                  f"design's {expected[:16]}); reduce it again")
         else:
             self.reduced, self.reduced_body_path, self.reduced_body_reused = cached_reduced_spring(
-                d, resolution, cutoff_hz, cache_dir)
+                d, resolution, cutoff_hz, cache_dir, station_spacing=station_spacing)
+        self.station_spacing = station_spacing
+        self._mesh = mesh_design(d, self.reduced.resolution)
+        self.stations = design_stations(d, self._mesh, station_spacing)
         self.halves = half_bodies(self.reduced)
         self._number_dofs()
         self.asm = BandedAssembler(self.dofs)
@@ -336,7 +362,8 @@ class ModalStructure(CompiledStructure):
         lowest = self.n_leaves - 1
         self._seat_point0 = np.array([0.0, self._node_X0[self._clamp_ids[lowest], 1]
                                       - 0.5 * d.leaves[lowest].thickness_centre])
-        self._contact_side = np.array([side for _, side, _ in tip_contacts(d)], dtype=float)
+        self._contact_side = np.array([side for _, side, _ in tip_contacts(d)]
+                                      + [st.side for st in self.stations], dtype=float)
         # every contact stays on its one flat master patch (element 0 of its dummy part)
         self.n_contacts = len(self._c_X0)
         self.contact_elem0 = np.zeros(self.n_contacts, dtype=np.int64)
@@ -443,6 +470,10 @@ class ModalStructure(CompiledStructure):
             tag = "front" if side > 0 else "rear"
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
             cont.append(np.concatenate([s, m, m, m]))
+        for st in self.stations:
+            s = node_dofs[key[(st.lower, f"station{st.lower_section}_{st.tag}")]]
+            m = node_dofs[key[(st.lower - 1, f"station{st.upper_section}_{st.tag}")]]
+            cont.append(np.concatenate([s, m, m, m]))
         self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 12)
         kl, reach = envelope([scatter_of[body_dofs], scatter_of[self._contact_dofs]], n_unknown)
         self.dofs = DofMap(node_dofs=node_dofs, n_unknown=n_unknown, n_all=nxt, seat_x=seat_x,
@@ -461,6 +492,14 @@ class ModalStructure(CompiledStructure):
             X0.append([ps, pm, pm, pm])
             off.append([[0.0, 0.0], -PATCH_HALF_LENGTH * tau, PATCH_HALF_LENGTH * tau,
                         PATCH_HALF_LENGTH * tau])
+        for st in self.stations:
+            ps = self._node_X0[self.node_key[(st.lower, f"station{st.lower_section}_{st.tag}")]]
+            pm = self._node_X0[self.node_key[(st.lower - 1, f"station{st.upper_section}_{st.tag}")]]
+            top, bottom, normal = station_faces(self.design, self._mesh, st)
+            tau = st.side * np.array([normal[1], -normal[0]])
+            X0.append([ps, pm, pm, pm])
+            off.append([top - ps, bottom - pm - PATCH_HALF_LENGTH * tau,
+                        bottom - pm + PATCH_HALF_LENGTH * tau, bottom - pm + PATCH_HALF_LENGTH * tau])
         n_c = len(X0)
         self._c_X0 = np.array(X0, dtype=float).reshape(n_c, 4, 2)
         self._c_off = np.array(off, dtype=float).reshape(n_c, 4, 2)

@@ -134,11 +134,13 @@ class SolidModel:
     stress: sp.csr_matrix           # (6 n_nodes, n_q) nodal stresses from q
 
 
-def solid_model(design: Design, resolution: str | Resolution = "coarse") -> SolidModel:
-    """Mesh, assemble and tie the leaves of ``design``."""
+def solid_model(design: Design, resolution: str | Resolution = "coarse",
+                station_spacing: float | None = None) -> SolidModel:
+    """Mesh, assemble and tie the leaves of ``design`` (with contact stations
+    ``station_spacing`` (m) apart, ``dummy.contact_stations``; None: the paper's parts)."""
     mesh = mesh_design(design, resolution)
     elements = assembly.element_matrices(mesh, design.material)
-    parts = dummy_parts(design, mesh)
+    parts = dummy_parts(design, mesh, station_spacing)
     ties = rigid_ties(mesh, parts)
     t = ties.transformation
     k = t.T @ assembly.stiffness(mesh, elements) @ t
@@ -224,12 +226,12 @@ class ReducedSpring:
 
 def reduce_spring(design: Design, resolution: str | Resolution = "coarse",
                   cutoff_hz: float = DEFAULT_CUTOFF_HZ, design_hash: str = "",
-                  progress: bool = False) -> ReducedSpring:
+                  progress: bool = False, station_spacing: float | None = None) -> ReducedSpring:
     """Mesh, assemble and Craig–Bampton-reduce every leaf of ``design`` (``progress``: a
-    tqdm bar over the leaves)."""
+    tqdm bar over the leaves; ``station_spacing`` as ``solid_model``)."""
     from tqdm import tqdm
     start = time.perf_counter()
-    model = solid_model(design, resolution)
+    model = solid_model(design, resolution, station_spacing)
     leaves = tuple(reduce_leaf(model, k, cutoff_hz)
                    for k in tqdm(range(len(design.leaves)), desc="Craig-Bampton", unit="leaf",
                                  disable=not progress))

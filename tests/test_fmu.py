@@ -248,7 +248,7 @@ def test_fmu2slave_loop_reproduces_dynamic(fmu):
 
 def test_fmu_at_1ms_with_z_and_vz_from_the_master_is_rig_cosimulated_stress(fmu):
     """A master that gives the seat's deflection and velocity at every communication point
-    (a vehicle model's axle states) drives the FMU to the numbers of
+    (its states at that instant) drives the FMU to the numbers of
     ``rig.cosimulated_stress``, the emulation docs/time_step.md measures the FMU's
     convergence with: the peak stress after the first cycle, to round-off."""
     from leafspring_fmu import rig

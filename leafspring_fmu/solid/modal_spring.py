@@ -312,7 +312,7 @@ class ModalStructure(CompiledStructure):
     path terms (the plain linear body in each chord frame, for the error study);
     ``station_spacing`` (m; None: the tip pads only) adds contact stations along every
     overlap (``dummy.contact_stations``: rigid sections, top face against bottom face, after
-    the pad contacts), at 15–20 times the cost of a step (docs/solid.md)."""
+    the pad contacts), at 14–20 times the cost of a step (docs/solid.md)."""
 
     fidelity = "modal"
 

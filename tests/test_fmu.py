@@ -23,6 +23,7 @@ import leafspring_fmu
 from leafspring_fmu import LeafSpring, build_fmu
 from leafspring_fmu.cli import main
 from leafspring_fmu.design import design_path
+from leafspring_fmu.fmu.build import FmuBuildError
 from leafspring_fmu.fmu.bundle import bundle_name
 from leafspring_fmu.substeps import StepControl
 
@@ -595,6 +596,39 @@ def test_modal_build_is_valid_and_ships_the_reduced_body(modal_fmu, modal_cache)
     assert body.design_hash == design_hash(load_design("taper-4leaf"), resolution("coarse"),
                                            DEFAULT_CUTOFF_HZ)
     assert 1e6 < shipped.stat().st_size < 1e7          # coarse: 3.8 MB (FMU ~2.2 MB zipped)
+
+
+def test_modal_fmu_with_contact_stations_runs_the_stations_it_carries(tmp_path, monkeypatch):
+    """``leafspring build multileaf-8 --fidelity modal --station-spacing-mm 100``: the FMU
+    carries the reduced body with its stations and steps as ``LeafSpring(...,
+    station_spacing=0.1)`` does, about 45 mm where 13 stations next to the clamp are closed
+    (docs/solid.md); not as the pads-only spring. A station spacing for the beam
+    fidelity is refused."""
+    from leafspring_fmu.solid.body import load
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    out = tmp_path / "stations.fmu"
+    assert main(["build", "multileaf-8", "-o", str(out), "--fidelity", "modal",
+                 "--station-spacing-mm", "100"]) == 0
+    built = (out, read_model_description(str(out)), extract(str(out), unzipdir=str(tmp_path / "x")))
+    body = Path(built[2]) / "resources" / "reduced_body.npz"
+    assert load(body).station_spacing == pytest.approx(0.1)
+    t = np.arange(11) * H
+    z = 0.045 + 2e-3 * np.sin(2 * np.pi * 10 * t)
+    inst = Instance(built, "stations")
+    inst.initialize({"z": z[0]})
+    rows = [inst.get()]
+    for k in range(1, len(t)):
+        assert inst.step({"z": z[k], "vz": 0.0}) == 0, inst.messages
+        rows.append(inst.get())
+    inst.free()
+    rows = np.array(rows)
+    ref = dynamic_reference("multileaf-8", t, z, fidelity="modal", reduced_body=body)
+    for j, name in enumerate(OUTPUTS):
+        assert_close(rows[:, j], reference(ref, name))
+    pads = dynamic_reference("multileaf-8", t, z, fidelity="modal", cache_dir=tmp_path / "pads")
+    assert not np.allclose(ref.Fz, pads.Fz, rtol=1e-3)
+    with pytest.raises(FmuBuildError, match=r"station_spacing = 0.1 m: applies to fidelity 'modal' only"):
+        build_fmu("multileaf-8", tmp_path / "beam.fmu", station_spacing=0.1)
 
 
 @pytest.fixture

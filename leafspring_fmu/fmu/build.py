@@ -64,13 +64,16 @@ def model_identifier(name: str) -> str:
 
 def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str, Path, None] = None,
               *, fidelity: str = "beam", resolution: Union[str, None] = None,
+              station_spacing: Union[float, None] = None,
               cache_dir: Union[str, Path, None] = None, warm_cache: bool = True) -> Path:
     """Build the FMI 2.0 co-simulation FMU of ``design`` (built-in name, ``.toml`` path or a
     loaded Design) into ``path`` (default ``<design name>.fmu``) and return its path.
 
     ``fidelity="modal"``: the Craig–Bampton leaves, reduced at ``resolution`` (coarse, the
     default, medium or fine) through the reduction cache (``cache_dir``, default
-    ``~/.cache/leafspring_fmu/solid``) and shipped as ``resources/reduced_body.npz``.
+    ``~/.cache/leafspring_fmu/solid``) and shipped as ``resources/reduced_body.npz``;
+    ``station_spacing`` (m, modal only; None: the tip pads only): contact stations along
+    every overlap, that far apart (docs/solid.md, "Contact stations"), carried in that file.
 
     ``warm_cache``: compile the FMU's kernels into this machine's kernel cache, in a
     fresh Python, so that the FMU starts in seconds here (``leafspring_fmu.kernel_cache``),
@@ -83,6 +86,9 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
     if fidelity == "beam" and resolution is not None:
         raise FmuBuildError(f"resolution = {resolution!r}: applies to fidelity 'modal' only "
                             "(the beam fidelity's mesh is the design's)")
+    if fidelity == "beam" and station_spacing is not None:
+        raise FmuBuildError(f"station_spacing = {station_spacing!r} m: applies to fidelity "
+                            "'modal' only (the beam leaves touch along their whole overlap)")
     if fidelity == "modal":
         resolution = "coarse" if resolution is None else resolution
         if resolution not in RESOLUTIONS:
@@ -113,7 +119,8 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
         shutil.copyfile(source, staging / DESIGN_FILE)
         project_files = [staging / DESIGN_FILE, staging / "requirements.txt", staging / package]
         if fidelity == "modal":
-            _stage_reduced_body(loaded, resolution, cache_dir, staging / REDUCED_BODY_FILE)
+            _stage_reduced_body(loaded, resolution, station_spacing, cache_dir,
+                                staging / REDUCED_BODY_FILE)
             project_files.append(staging / REDUCED_BODY_FILE)
         (staging / "requirements.txt").write_text("\n".join(requirements) + "\n")
         raw = staging / "pythonfmu.fmu"
@@ -162,13 +169,15 @@ def _add_kernels(fmu: Path, cache_folder: Path, package_dir: Path) -> None:
                               f"resources/{CARRIED_FOLDER}/{relative.as_posix()}")
 
 
-def _stage_reduced_body(design: Design, resolution: str, cache_dir, dest: Path) -> None:
+def _stage_reduced_body(design: Design, resolution: str, station_spacing, cache_dir,
+                        dest: Path) -> None:
     """Reduce the leaves of ``design`` (or take them from the cache) into ``dest`` and check
     that the modal spring accepts the design and the file, as the slave will load it."""
     from ..model import LeafSpring                    # the beam build needs no model
     from ..solid.body import cached_reduced_spring
     try:
-        _, cached, _ = cached_reduced_spring(design, resolution, cache_dir=cache_dir)
+        _, cached, _ = cached_reduced_spring(design, resolution, cache_dir=cache_dir,
+                                             station_spacing=station_spacing)
         shutil.copyfile(cached, dest)
     except DesignError:
         raise

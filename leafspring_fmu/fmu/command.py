@@ -1,5 +1,5 @@
-"""``leafspring build [DESIGN] -o FILE.fmu [--fidelity beam|modal] [--resolution R]``: build
-the FMU."""
+"""``leafspring build [DESIGN] -o FILE.fmu [--fidelity beam|modal] [--resolution R]
+[--station-spacing-mm S]``: build the FMU."""
 from __future__ import annotations
 
 import argparse
@@ -19,12 +19,17 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", choices=RESOLUTIONS, default=None,
                         help="solid mesh of the modal fidelity's reduction, done at build time "
                              "and shipped in the FMU (default: coarse; modal only)")
+    parser.add_argument("--station-spacing-mm", type=float, default=None, metavar="S",
+                        help="contact stations along every overlap, S mm apart (default: the "
+                             "tip pads only; modal only)")
 
 
 def execute(args: argparse.Namespace) -> int:
     """Build, validate and write the FMU; 1 (message on stderr) if the build fails."""
     try:
-        path = build_fmu(args.design, args.output, fidelity=args.fidelity, resolution=args.resolution)
+        spacing = None if args.station_spacing_mm is None else args.station_spacing_mm * 1e-3
+        path = build_fmu(args.design, args.output, fidelity=args.fidelity, resolution=args.resolution,
+                         station_spacing=spacing)
     except FmuBuildError as exc:
         print(f"leafspring build: {exc}", file=sys.stderr)
         return 1

@@ -5,7 +5,8 @@ reduction depends on (leaves, geometry, material, resolution, cut-off and the fo
 version), so :func:`cached_reduced_spring` reuses it until one of those changes. Layout
 (SI units, shapes in brackets; ``k`` = leaf index, 0 = main leaf)::
 
-    format_version ()  design_hash ()  cutoff_hz ()  seconds ()
+    format_version ()  design_hash ()  cutoff_hz ()  seconds ()  station_spacing () m, NaN:
+                                    no contact stations (absent in files written before them)
     resolution (3,)            element length (m), elements through thickness, across width
     coordinates (n_nodes, 3)   elements (n_elem, 8)   element_leaf (n_elem,)
     leaf{k}.interface_names (n_i,)  leaf{k}.interface_positions (n_i, 2)  x, z (m)
@@ -51,6 +52,7 @@ def save(path: str | Path, spring: ReducedSpring) -> None:
     r = spring.resolution
     arrays = dict(format_version=FORMAT_VERSION, design_hash=spring.design_hash,
                   cutoff_hz=spring.cutoff_hz, seconds=spring.seconds,
+                  station_spacing=np.nan if spring.station_spacing is None else spring.station_spacing,
                   resolution=np.array([r.element_length, r.n_thickness, r.n_width]),
                   coordinates=spring.coordinates, elements=spring.elements,
                   element_leaf=spring.element_leaf, n_leaves=len(spring.leaves))
@@ -75,9 +77,11 @@ def load(path: str | Path) -> ReducedSpring:
         leaves = tuple(ReducedLeaf(k, tuple(str(s) for s in f[f"leaf{k}.interface_names"]),
                                    *(f[f"leaf{k}.{name}"] for name in _LEAF_ARRAYS))
                        for k in range(int(f["n_leaves"])))
+        spacing = float(f["station_spacing"]) if "station_spacing" in f.files else np.nan
         return ReducedSpring(str(f["design_hash"]), Resolution(float(h), int(n_t), int(n_w)),
                              float(f["cutoff_hz"]), f["coordinates"], f["elements"],
-                             f["element_leaf"], leaves, float(f["seconds"]))
+                             f["element_leaf"], leaves, float(f["seconds"]),
+                             None if np.isnan(spacing) else spacing)
 
 
 def default_cache_dir() -> Path:

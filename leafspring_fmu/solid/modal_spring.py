@@ -310,8 +310,8 @@ class ModalStructure(CompiledStructure):
     ``reduced_body`` (a reduced-body ``.npz`` to use instead of the cache, e.g. one shipped
     in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
     path terms (the plain linear body in each chord frame, for the error study);
-    ``station_spacing`` (m; None: the tip pads only) adds contact stations along every
-    overlap (``dummy.contact_stations``: rigid sections, top face against bottom face, after
+    ``station_spacing`` (m; None: the tip pads only; with ``reduced_body``, the file's)
+    adds contact stations along every overlap (``dummy.contact_stations``: rigid sections, top face against bottom face, after
     the pad contacts), at 14–20 times the cost of a step (docs/solid.md)."""
 
     fidelity = "modal"
@@ -341,6 +341,11 @@ class ModalStructure(CompiledStructure):
         if reduced_body is not None:
             self.reduced = load_body(reduced_body)
             self.reduced_body_path, self.reduced_body_reused = Path(reduced_body), True
+            if station_spacing is not None and station_spacing != self.reduced.station_spacing:
+                raise DesignError(f"station_spacing = {station_spacing!r} m: the reduced body "
+                                  f"{str(reduced_body)!r} has stations "
+                                  f"{self.reduced.station_spacing!r} m apart (None: none)")
+            station_spacing = self.reduced.station_spacing       # the file's stations
             expected = design_hash(d, self.reduced.resolution, self.reduced.cutoff_hz,
                                    station_spacing)
             if self.reduced.design_hash != expected:

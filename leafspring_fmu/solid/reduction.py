@@ -209,6 +209,7 @@ class ReducedSpring:
     element_leaf: np.ndarray        # (n_elem,)
     leaves: tuple[ReducedLeaf, ...]
     seconds: float                  # wall time of meshing, assembly and reduction (s)
+    station_spacing: float | None = None   # m, of its contact stations (None: none)
 
     def recover(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nodal displacement (m, (n_nodes, 3)) and stress (Pa, (n_nodes, 6)) from the
@@ -237,4 +238,5 @@ def reduce_spring(design: Design, resolution: str | Resolution = "coarse",
                                  disable=not progress))
     mesh = model.mesh
     return ReducedSpring(design_hash, mesh.resolution, float(cutoff_hz), mesh.coordinates,
-                         mesh.elements, mesh.element_leaf, leaves, time.perf_counter() - start)
+                         mesh.elements, mesh.element_leaf, leaves, time.perf_counter() - start,
+                         None if station_spacing is None else float(station_spacing))

@@ -277,6 +277,13 @@ def test_modal_contact_stations_along_the_overlap(tmp_path):
     assert np.abs(loaded).min() < clamp_edge + 0.04          # next to the clamp
 
 
-def test_station_spacing_must_be_positive(tmp_path):
+def test_station_spacing_is_checked_and_a_reduced_body_keeps_its_stations(tmp_path):
     with pytest.raises(DesignError, match=r"contact station spacing = -0.1 m: must be > 0"):
         LeafSpring("multileaf-8", fidelity="modal", cache_dir=tmp_path, station_spacing=-0.1)
+    made = LeafSpring("taper-4leaf", fidelity="modal", cache_dir=tmp_path, station_spacing=0.2)
+    body = made.structure.reduced_body_path
+    again = LeafSpring("taper-4leaf", fidelity="modal", reduced_body=body)
+    assert again.structure.n_contacts == made.structure.n_contacts > 6
+    with pytest.raises(DesignError, match=r"station_spacing = 0.1 m: the reduced body .* has "
+                                          r"stations 0.2 m apart"):
+        LeafSpring("taper-4leaf", fidelity="modal", reduced_body=body, station_spacing=0.1)

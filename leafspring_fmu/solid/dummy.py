@@ -15,9 +15,10 @@ fixes the out-of-plane motion of the tied nodes (u_y = 0). The parts are
   ``PATCH_LENGTH`` centred on the point the pad of the leaf below touches; the node is
   that point, so in the free shape it coincides with the pad's node;
 - ``station{i}_front`` / ``station{i}_rear`` (with a station spacing, ``contact_stations``):
-  every node of mesh section i, the node on its neutral line; a rigid section (the beam's
-  plane section) where a lower leaf touches the leaf above between the clamp and its tip
-  pad, and the section of the leaf above it touches there.
+  the nodes of mesh section i on its mid-width line through the thickness, the node on the
+  neutral line (a rigid line: the section turns as a plane there, its width is left free,
+  which a fully tied section stiffens: +7 % on multileaf-8), where a lower leaf touches the leaf
+  above between the clamp and its tip pad, and where the leaf above is touched.
 """
 from __future__ import annotations
 
@@ -94,6 +95,12 @@ class ContactStation:
     def tag(self) -> str:
         return "front" if self.side > 0 else "rear"
 
+    @property
+    def parts(self) -> tuple[tuple[int, str], tuple[int, str]]:
+        """(leaf, dummy-part name) of its lower and its upper section."""
+        return ((self.lower, f"station{self.lower_section}_{self.tag}"),
+                (self.lower - 1, f"station{self.upper_section}_{self.tag}"))
+
 
 def contact_stations(design: Design, mesh: SolidMesh, spacing: float | None,
                      taken: set | None = None) -> list[ContactStation]:
@@ -144,16 +151,16 @@ def design_stations(design: Design, mesh: SolidMesh, spacing) -> list[ContactSta
 
 def station_parts(design: Design, mesh: SolidMesh, spacing) -> list[DummyPart]:
     """The rigid sections of the contact stations (``design_stations``), one per section."""
-    sections = {}
+    sections = {}                       # (leaf, section) -> the part's name
     for st in design_stations(design, mesh, spacing):
-        sections[(st.lower, st.lower_section)] = st.tag
-        sections[(st.lower - 1, st.upper_section)] = st.tag
+        (lower, lower_name), (upper, upper_name) = st.parts
+        sections[(lower, st.lower_section)] = lower_name
+        sections[(upper, st.upper_section)] = upper_name
     out = []
-    for (k, i), tag in sorted(sections.items()):
+    for (k, i), name in sorted(sections.items()):
         lm = mesh.leaves[k]
-        mid = lm.shape[2] // 2
-        out.append(DummyPart(f"station{i}_{tag}", k, np.array([lm.x[i], lm.z[i]]),
-                             lm.nodes[i, :, mid].ravel()))
+        out.append(DummyPart(name, k, np.array([lm.x[i], lm.z[i]]),
+                             lm.nodes[i, :, lm.shape[2] // 2].ravel()))
     return out
 
 

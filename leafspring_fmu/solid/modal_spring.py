@@ -39,9 +39,9 @@ against a rigid flat patch of leaf k − 1's contact dummy part (a master "segme
 ends are the same node with two offsets along the leaf's free tangent), through the beam
 fidelity's ``node_to_segment`` kernel; with a station spacing also every contact station
 (``station_faces``): the lower leaf's rigid section, offset to its top face, against the
-flat patch of the upper leaf's section through its bottom face on the same normal. Mass: each leaf's Craig–Bampton mass in the free
-frame, constant and full (gyroscopic and frame-rotation terms left out); structural
-damping stiffness-proportional as the beam's.
+flat patch of the upper leaf's section through its bottom face on the same normal. Mass:
+each leaf's Craig–Bampton mass in the free frame, constant and full (gyroscopic and
+frame-rotation terms left out); structural damping stiffness-proportional as the beam's.
 """
 from __future__ import annotations
 
@@ -311,8 +311,9 @@ class ModalStructure(CompiledStructure):
     in an FMU's resources) and ``cache_dir``; ``second_order=False`` drops the second-order
     path terms (the plain linear body in each chord frame, for the error study);
     ``station_spacing`` (m; None: the tip pads only; with ``reduced_body``, the file's)
-    adds contact stations along every overlap (``dummy.contact_stations``: rigid sections, top face against bottom face, after
-    the pad contacts), at 14–20 times the cost of a step (docs/solid.md)."""
+    adds contact stations along every overlap (``dummy.contact_stations``: rigid sections,
+    top face against bottom face, after the pad contacts), at 14–20 times the cost of a
+    step (docs/solid.md)."""
 
     fidelity = "modal"
 
@@ -476,8 +477,7 @@ class ModalStructure(CompiledStructure):
             s, m = node_dofs[key[(k, "pad_" + tag)]], node_dofs[key[(k - 1, "contact_" + tag)]]
             cont.append(np.concatenate([s, m, m, m]))
         for st in self.stations:
-            s = node_dofs[key[(st.lower, f"station{st.lower_section}_{st.tag}")]]
-            m = node_dofs[key[(st.lower - 1, f"station{st.upper_section}_{st.tag}")]]
+            s, m = (node_dofs[key[part]] for part in st.parts)
             cont.append(np.concatenate([s, m, m, m]))
         self._contact_dofs = np.array(cont, dtype=int).reshape(-1, 12)
         kl, reach = envelope([scatter_of[body_dofs], scatter_of[self._contact_dofs]], n_unknown)
@@ -498,8 +498,7 @@ class ModalStructure(CompiledStructure):
             off.append([[0.0, 0.0], -PATCH_HALF_LENGTH * tau, PATCH_HALF_LENGTH * tau,
                         PATCH_HALF_LENGTH * tau])
         for st in self.stations:
-            ps = self._node_X0[self.node_key[(st.lower, f"station{st.lower_section}_{st.tag}")]]
-            pm = self._node_X0[self.node_key[(st.lower - 1, f"station{st.upper_section}_{st.tag}")]]
+            ps, pm = (self._node_X0[self.node_key[part]] for part in st.parts)
             top, bottom, normal = station_faces(self.design, self._mesh, st)
             tau = st.side * np.array([normal[1], -normal[0]])
             X0.append([ps, pm, pm, pm])

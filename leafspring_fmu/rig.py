@@ -198,15 +198,19 @@ def loaded_loop(spring, preload: float, amplitude: float, increment: float, cycl
     return result, loop_metrics(result.z[cycle], result.Fz[cycle])
 
 
+def _check_sine(amplitude: float, frequency: float, cycles: int) -> None:
+    _check_positive("amplitude", amplitude, "m")
+    _check_positive("frequency", frequency, "Hz")
+    if int(cycles) != cycles or cycles < 1:
+        raise ValueError(f"cycles = {cycles!r}: must be an integer >= 1")
+
+
 def sine_excitation(preload: float, amplitude: float, frequency: float, cycles: int,
                     steps_per_cycle: int) -> tuple[np.ndarray, np.ndarray]:
     """Times t (s) and deflection z (m), shape (n,): preload + a·w(t)·sin(2πft), with a
     raised-cosine envelope w over the first cycle (no velocity jump at t = 0), ending at
     the crest of the last cycle (cycles + ¼ periods in all)."""
-    _check_positive("amplitude", amplitude, "m")
-    _check_positive("frequency", frequency, "Hz")
-    if int(cycles) != cycles or cycles < 1:
-        raise ValueError(f"cycles = {cycles!r}: must be an integer >= 1")
+    _check_sine(amplitude, frequency, cycles)
     if int(steps_per_cycle) != steps_per_cycle or steps_per_cycle < 8:
         raise ValueError(f"steps_per_cycle = {steps_per_cycle!r}: must be an integer >= 8")
     n = int(steps_per_cycle) * int(cycles) + int(steps_per_cycle) // 4
@@ -236,6 +240,7 @@ def cosimulated_stress(spring, preload: float, frequency: float, amplitude: floa
     every communication point, the excitation's deflection and velocity (the FMU's ``z``
     and ``vz``): initialised at the preload (``LeafSpring.preload``, the FMU's
     initialization), each step goes to z + ż·h (the FMU's ``do_step``: ``advance``)."""
+    _check_sine(amplitude, frequency, cycles)
     spring.reset()
     spring.preload(preload)
     n = int(round((cycles + 0.25) / (frequency * _check_positive("step", step, "s"))))

@@ -123,6 +123,21 @@ def test_sine_excitation_starts_at_rest_and_ends_at_the_crest():
         rig.sine_excitation(0.05, 0.009, -1.0, 2, 40)
 
 
+def test_sine_excitation_velocity_is_the_rate_of_the_excitation():
+    """The closed-form velocity the FMU's master gives (``cosimulated_stress``) against
+    central differences of ``sine_excitation``'s deflection (error O(h²): 1e-5 of the peak
+    velocity at 4000 steps per cycle), ramp-in cycle included."""
+    t, z = rig.sine_excitation(0.05003, 0.003, 5.0, cycles=2, steps_per_cycle=4000)
+    z_closed, v = rig.sine_excitation_velocity(0.05003, 0.003, 5.0, t)
+    np.testing.assert_allclose(z_closed, z, rtol=0, atol=1e-15)
+    central = (z[2:] - z[:-2]) / (t[2:] - t[:-2])
+    peak = 2 * np.pi * 5.0 * 0.003
+    assert np.abs(central - v[1:-1]).max() < 1e-5 * peak
+    assert v[0] == 0.0 and v[-1] == pytest.approx(0.0, abs=1e-12)      # at rest, at the crest
+    with pytest.raises(ValueError, match="cycles = 0: must be an integer >= 1"):
+        rig.cosimulated_stress(None, 0.05, 5.0, 0.003, cycles=0)
+
+
 # --------------------------------------------------------------------------- CLI input
 
 @pytest.mark.parametrize("argv, message", [

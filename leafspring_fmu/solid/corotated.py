@@ -1,5 +1,6 @@
 """The co-rotated Craig–Bampton half-leaf bodies of the modal fidelity, compiled: internal
-force and tangent (complex step) of every half-body at once (``corotated_halves``). The
+force and tangent of every half-body at once (``corotated_halves``; the local tangent
+analytic, the frame's by complex steps). The
 large-stroke frame and the second-order path terms are derived in ``modal_spring.py``'s
 docstring; ``assembly.assemble_system`` calls these for ``records.ModalLeaves``.
 """
@@ -7,23 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import kernel
+from ..jit import callee, kernel
 
 COMPLEX_STEP = 1e-30
 
 
-@kernel
-def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
-    """Internal force f (complex, (p,)) and linear-equivalent local coordinates dl of one
-    co-rotated half-body at coordinates q (complex, (p,)); returns the chord rotation α.
-
-    d: the measured local coordinates (the body turned back by α, free axes). With
-    ``order2`` the linear body sees dl = d + c(d), c_i = ½ (dᵀH_i,x d, dᵀH_i,z d) + ½ θ̄_i² o_i
-    at node i: the second-order shortening of the path from C to node i when its sections
-    turn by φ(s) = Σ φ_j(s) d_j (−½φ² t₀ per unit length, H = ∫ φφᵀ t₀ ds) and of the node's
-    offset o_i from the centroid line, which a body linear in the chord frame misses when
-    the camber flattens. Energy ½ dlᵀ K dl, f = (∂d/∂q)ᵀ (∂dl/∂d)ᵀ (K dl + kr), kr = β_d K ḋl the structural
-    damping (a constant in the complex-step tangent). ``sv``, ``s0``, ``hd`` are scratch."""
+@callee
+def _frame(X0, nn, nq, q, d):
+    """The measured local coordinates d (p,) of one half-body at its coordinates q (p,),
+    real or complex: the body turned back by its chord rotation α (free axes). Returns
+    (α, cos α, sin α, the chord's dx, dz and its length squared)."""
     xc = X0[0, 0] + q[0]
     zc = X0[0, 1] + q[1]
     dx0 = X0[1, 0] - X0[0, 0]
@@ -32,9 +26,7 @@ def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
     dz = X0[1, 1] + q[4] - zc
     alpha = np.arctan((dx0 * dz - dz0 * dx) / (dx0 * dx + dz0 * dz))
     c, s = np.cos(alpha), np.sin(alpha)
-    L2 = dx * dx + dz * dz
-    for j in range(f.shape[0]):
-        f[j] = 0.0
+    for j in range(d.shape[0]):
         d[j] = 0.0
     d[2] = q[2] - alpha
     for i in range(1, nn):
@@ -45,34 +37,16 @@ def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
         d[3 * i + 2] = q[3 * i + 2] - alpha
     for j in range(3 * nn, nq):
         d[j] = q[j]
-    for j in range(nq):
-        dl[j] = d[j]
-    if order2:
-        for i in range(1, nn):
-            th2 = 0.5 * d[3 * i + 2] * d[3 * i + 2]
-            for k in range(2):
-                acc = 0.0 * alpha
-                for a in range(nq):
-                    t = 0.0 * alpha
-                    for b in range(nq):
-                        t += H[i, k, a, b] * d[b]
-                    hd[i, k, a] = t
-                    acc += d[a] * t
-                dl[3 * i + k] += 0.5 * acc + th2 * off[i, k]
-    for a in range(nq):
-        t = 0.0 * alpha
-        for b in range(nq):
-            t += K[a, b] * dl[b]
-        sv[a] = t + kr[a]
-        s0[a] = t + kr[a]
-    if order2:                                            # sv <- (∂dl/∂d)ᵀ K dl
-        for i in range(1, nn):
-            for k in range(2):
-                w = s0[3 * i + k]
-                for a in range(nq):
-                    sv[a] += w * hd[i, k, a]
-                sv[3 * i + 2] += w * d[3 * i + 2] * off[i, k]
-    g = -0.0 * alpha                                      # coefficient of ∂α/∂q
+    return alpha, c, s, dx, dz, dx * dx + dz * dz
+
+
+@callee
+def _pull_back(X0, nn, nq, sv, d, c, s, dx, dz, L2, f):
+    """f (p,) = (∂d/∂q)ᵀ·sv: a force sv on the local coordinates d (``_frame``'s, with its
+    cos α, sin α, chord and length²) carried to the coordinates q."""
+    for j in range(f.shape[0]):
+        f[j] = 0.0
+    g = -0.0 * c                                          # coefficient of ∂α/∂q
     for a in range(nq):
         sa = sv[a]
         if a < 3:
@@ -104,16 +78,64 @@ def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
     f[1] -= g * dx / L2
     f[3] -= g * dz / L2
     f[4] += g * dx / L2
+
+
+@kernel
+def _half_force(X0, nn, nq, q, K, H, off, order2, kr, f, d, dl, sv, s0, hd):
+    """Internal force f (complex, (p,)) and linear-equivalent local coordinates dl of one
+    co-rotated half-body at coordinates q (complex, (p,)); returns the chord rotation α.
+
+    d: the measured local coordinates (``_frame``). With
+    ``order2`` the linear body sees dl = d + c(d), c_i = ½ (dᵀH_i,x d, dᵀH_i,z d) + ½ θ̄_i² o_i
+    at node i: the second-order shortening of the path from C to node i when its sections
+    turn by φ(s) = Σ φ_j(s) d_j (−½φ² t₀ per unit length, H = ∫ φφᵀ t₀ ds) and of the node's
+    offset o_i from the centroid line, which a body linear in the chord frame misses when
+    the camber flattens. Energy ½ dlᵀ K dl, f = (∂d/∂q)ᵀ (∂dl/∂d)ᵀ (K dl + kr), kr = β_d K ḋl
+    the structural damping. ``sv``, ``s0``, ``hd`` are scratch."""
+    alpha, c, s, dx, dz, L2 = _frame(X0, nn, nq, q, d)
+    for j in range(nq):
+        dl[j] = d[j]
+    if order2:
+        for i in range(1, nn):
+            th2 = 0.5 * d[3 * i + 2] * d[3 * i + 2]
+            for k in range(2):
+                acc = 0.0 * alpha
+                for a in range(nq):
+                    t = 0.0 * alpha
+                    for b in range(nq):
+                        t += H[i, k, a, b] * d[b]
+                    hd[i, k, a] = t
+                    acc += d[a] * t
+                dl[3 * i + k] += 0.5 * acc + th2 * off[i, k]
+    for a in range(nq):
+        t = 0.0 * alpha
+        for b in range(nq):
+            t += K[a, b] * dl[b]
+        sv[a] = t + kr[a]
+        s0[a] = t + kr[a]
+    if order2:                                            # sv <- (∂dl/∂d)ᵀ K dl
+        for i in range(1, nn):
+            for k in range(2):
+                w = s0[3 * i + k]
+                for a in range(nq):
+                    sv[a] += w * hd[i, k, a]
+                sv[3 * i + 2] += w * d[3 * i + 2] * off[i, k]
+    _pull_back(X0, nn, nq, sv, d, c, s, dx, dz, L2, f)
     return alpha
 
 
 @kernel
 def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor):
-    """All half-bodies at once: internal force (n_h, p), tangent (n_h, p, p) by complex step,
-    linear-equivalent local coordinates (n_h, p) and chord rotations α (n_h,).
+    """All half-bodies at once: internal force (n_h, p), tangent (n_h, p, p), linear-
+    equivalent local coordinates (n_h, p) and chord rotations α (n_h,).
     U, V (n_h, p) their coordinates and velocities; ``order2``: with the second-order terms
     H, off. Stiffness-proportional damping as the beam kernel: β_d·K·ḋl added to the elastic
-    local forces (ḋl by a complex step along V), c_factor·β_d·K to the tangent."""
+    local forces (ḋl by a complex step along V), c_factor·β_d·K to the tangent.
+
+    The tangent in the local coordinates is analytic: with J = ∂dl/∂d (the identity and the
+    rows Hd + θ̄·o of the second-order terms) and s = K·dl + kr, K_d = Jᵀ·K·J +
+    Σ s_i·∂²dl_i/∂d²; carried to q as Tᵀ·K_d·T + ∂(Tᵀ·f_d)/∂q at f_d held (the frame's own
+    stiffness), T = ∂d/∂q and that last term by complex steps of the cheap frame alone."""
     n_h, p = U.shape
     h = COMPLEX_STEP
     f = np.zeros((n_h, p))
@@ -123,15 +145,32 @@ def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor)
     qc = np.zeros(p, dtype=np.complex128)
     fc = np.zeros(p, dtype=np.complex128)
     dc = np.zeros(p, dtype=np.complex128)
-    dl = np.zeros(p, dtype=np.complex128)
+    dlc = np.zeros(p, dtype=np.complex128)
     sv = np.zeros(p, dtype=np.complex128)
     s0 = np.zeros(p, dtype=np.complex128)
-    kr = np.zeros(p, dtype=np.complex128)
-    hd = np.zeros((X0.shape[1], 2, p), dtype=np.complex128)
+    kc = np.zeros(p, dtype=np.complex128)
+    fdc = np.zeros(p, dtype=np.complex128)
+    hdc = np.zeros((X0.shape[1], 2, p), dtype=np.complex128)
+    d = np.zeros(p)
+    dl = np.zeros(p)
+    kr = np.zeros(p)
+    fd = np.zeros(p)
+    fq = np.zeros(p)
+    sl = np.zeros(p)
+    hd = np.zeros((X0.shape[1], 2, p))
+    J = np.zeros((p, p))
+    Kd = np.zeros((p, p))
+    T = np.zeros((p, p))
+    KJ = np.zeros((p, p))
+    KdT = np.zeros((p, p))
+    nz = np.zeros(p, dtype=np.int64)                      # nonzeros of each column of T
+    rows = np.zeros((p, p), dtype=np.int64)               # and their rows
     for e in range(n_h):
-        nq = n_q[e]
+        nq, nn = n_q[e], n_node[e]
+        Ke, He, oe = K[e], H[e], off[e]
         for j in range(p):
             kr[j] = 0.0
+            kc[j] = 0.0
         if beta_d > 0.0:
             vmax = 0.0
             for j in range(nq):
@@ -139,24 +178,111 @@ def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor)
             if vmax > 0.0:
                 for j in range(p):
                     qc[j] = U[e, j] + 1j * h * V[e, j]
-                _half_force(X0[e], n_node[e], nq, qc, K[e], H[e], off[e], order2, kr, fc, dc, dl, sv, s0, hd)
+                _half_force(X0[e], nn, nq, qc, Ke, He, oe, order2, kc, fc, dc, dlc, sv, s0, hdc)
                 for a in range(nq):
                     t = 0.0
                     for b in range(nq):
-                        t += K[e, a, b] * dl[b].imag / h
+                        t += Ke[a, b] * dlc[b].imag / h
                     kr[a] = beta_d * t
+        # local coordinates, dl and J = ∂dl/∂d
+        alpha, c, s, dx, dz, L2 = _frame(X0[e], nn, nq, U[e], d)
+        for a in range(nq):
+            dl[a] = d[a]
+            for b in range(nq):
+                J[a, b] = 0.0
+            J[a, a] = 1.0
+        if order2:
+            for i in range(1, nn):
+                th = d[3 * i + 2]
+                for k in range(2):
+                    acc = 0.0
+                    for a in range(nq):
+                        t = 0.0
+                        for b in range(nq):
+                            t += He[i, k, a, b] * d[b]
+                        hd[i, k, a] = t
+                        acc += d[a] * t
+                    dl[3 * i + k] += 0.5 * acc + 0.5 * th * th * oe[i, k]
+                    for a in range(nq):
+                        J[3 * i + k, a] += hd[i, k, a]
+                    J[3 * i + k, 3 * i + 2] += th * oe[i, k]
+        # s = K dl + kr, f_d = Jᵀ s, K_d = Jᵀ K J + Σ s_r ∂²dl_r/∂d²
+        for a in range(nq):
+            t = kr[a]
+            for b in range(nq):
+                t += Ke[a, b] * dl[b]
+            sl[a] = t
+        for a in range(nq):
+            t = 0.0
+            for r in range(nq):
+                t += J[r, a] * sl[r]
+            fd[a] = t
+        # J is the identity but for the rows of the nodes' x and z (3i, 3i + 1, i ≥ 1)
+        n_rows = 2 * (nn - 1) if order2 else 0
+        for a in range(nq):
+            for b in range(nq):
+                KJ[a, b] = Ke[a, b]
+            for m in range(n_rows):
+                r = 3 * (1 + m // 2) + m % 2
+                w = Ke[a, r]
+                for b in range(nq):
+                    KJ[a, b] += w * (J[r, b] - (1.0 if r == b else 0.0))
+        for a in range(nq):
+            for b in range(nq):
+                Kd[a, b] = KJ[a, b]
+        for m in range(n_rows):
+            r = 3 * (1 + m // 2) + m % 2
+            for a in range(nq):
+                w = J[r, a] - (1.0 if r == a else 0.0)
+                if w != 0.0:
+                    for b in range(nq):
+                        Kd[a, b] += w * KJ[r, b]
+        if order2:
+            for i in range(1, nn):
+                for k in range(2):
+                    w = sl[3 * i + k]
+                    for a in range(nq):
+                        for b in range(nq):
+                            Kd[a, b] += w * He[i, k, a, b]
+                    Kd[3 * i + 2, 3 * i + 2] += w * oe[i, k]
+        _pull_back(X0[e], nn, nq, fd, d, c, s, dx, dz, L2, fq)
+        # T = ∂d/∂q and the frame's stiffness ∂(Tᵀ f_d)/∂q, by complex steps of the frame
+        for j in range(nq):
+            fdc[j] = fd[j]
         for k in range(nq):
             for j in range(p):
                 qc[j] = U[e, j]
             qc[k] += 1j * h
-            al = _half_force(X0[e], n_node[e], nq, qc, K[e], H[e], off[e], order2, kr, fc, dc, dl, sv, s0, hd)
+            ac, cc, sc, dxc, dzc, L2c = _frame(X0[e], nn, nq, qc, dc)
             for j in range(nq):
-                Kt[e, j, k] = (1.0 + c_factor * beta_d) * fc[j].imag / h
-            if k == 0:
-                for j in range(nq):
-                    f[e, j] = fc[j].real
-                    d_out[e, j] = dl[j].real
-                alpha_out[e] = al.real
+                T[j, k] = dc[j].imag / h
+            _pull_back(X0[e], nn, nq, fdc, dc, cc, sc, dxc, dzc, L2c, fc)
+            for j in range(nq):
+                Kt[e, j, k] = fc[j].imag / h
+        # T has a few entries per column (a node's rotation block; the chord's columns)
+        for b in range(nq):
+            nz[b] = 0
+            for r in range(nq):
+                if T[r, b] != 0.0:
+                    rows[b, nz[b]] = r
+                    nz[b] += 1
+        for a in range(nq):
+            for b in range(nq):
+                t = 0.0
+                for m in range(nz[b]):
+                    r = rows[b, m]
+                    t += Kd[a, r] * T[r, b]
+                KdT[a, b] = t
+        scale = 1.0 + c_factor * beta_d
+        for a in range(nq):
+            for b in range(nq):
+                t = Kt[e, a, b]
+                for m in range(nz[a]):
+                    r = rows[a, m]
+                    t += T[r, a] * KdT[r, b]
+                Kt[e, a, b] = scale * t
+        for j in range(nq):
+            f[e, j] = fq[j]
+            d_out[e, j] = dl[j]
+        alpha_out[e] = alpha
     return f, Kt, d_out, alpha_out
-
-

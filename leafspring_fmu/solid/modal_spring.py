@@ -21,7 +21,8 @@ leaf, the tip pad of the others), EICR style: with α the chord's rotation from 
 
 (the body turned back by α, in the free axes), strain energy ½ dᵀ K_h d with K_h the half's
 Craig–Bampton stiffness, internal force f = (∂d/∂q)ᵀ K_h d (analytic) and the tangent ∂f/∂q
-by complex-step differentiation (exact to round-off), one numba kernel over all halves.
+(analytic in d, the frame's part by complex steps: exact to round-off), one numba kernel
+over all halves (``corotated.py``).
 
 Second-order path terms: the frame removes the chord's rotation, not the flattening of the
 camber inside it (local rotations of 0.15–0.3 rad). A body linear in the frame lengthens
@@ -312,7 +313,7 @@ class ModalStructure(CompiledStructure):
     path terms (the plain linear body in each chord frame, for the error study);
     ``station_spacing`` (m; None: the tip pads only; with ``reduced_body``, the file's)
     adds contact stations along every overlap (``dummy.contact_stations``: rigid sections,
-    top face against bottom face, after the pad contacts), at 14–20 times the cost of a
+    top face against bottom face, after the pad contacts), at 5–6 times the cost of a
     step (docs/solid.md)."""
 
     fidelity = "modal"

@@ -41,8 +41,14 @@ def test_factory(design, modal, beam):
         LeafSpring(design, fidelity="solid")
 
 
-def test_half_body_tangent_and_rigid_motion(modal):
-    hb = modal.structure.halves
+@pytest.mark.parametrize("station_spacing", [None, 0.1])
+def test_half_body_tangent_and_rigid_motion(modal, design, cache, station_spacing):
+    """The half-bodies' tangent (analytic in the local coordinates, the frame's part by
+    complex steps) against central differences of their force, with the tip pads' interface
+    nodes and with the contact stations' (30 coordinates per half instead of 13)."""
+    spring = modal if station_spacing is None else LeafSpring(
+        design, fidelity="modal", cache_dir=cache, station_spacing=station_spacing)
+    hb = spring.structure.halves
     rng = np.random.default_rng(1)
     U = rng.normal(size=(len(hb.leaf), hb.K.shape[1])) * 2e-3
     U[:, 2::3] *= 50.0

@@ -158,7 +158,7 @@ def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor)
     fq = np.zeros(p)
     sl = np.zeros(p)
     hd = np.zeros((X0.shape[1], 2, p))
-    J = np.zeros((p, p))
+    dJ = np.zeros((2 * X0.shape[1], p))
     Kd = np.zeros((p, p))
     T = np.zeros((p, p))
     KJ = np.zeros((p, p))
@@ -184,68 +184,35 @@ def corotated_halves(X0, n_node, n_q, U, K, H, off, order2, V, beta_d, c_factor)
                     for b in range(nq):
                         t += Ke[a, b] * dlc[b].imag / h
                     kr[a] = beta_d * t
-        # local coordinates, dl and J = ∂dl/∂d
-        alpha, c, s, dx, dz, L2 = _frame(X0[e], nn, nq, U[e], d)
-        for a in range(nq):
-            dl[a] = d[a]
-            for b in range(nq):
-                J[a, b] = 0.0
-            J[a, a] = 1.0
-        if order2:
-            for i in range(1, nn):
-                th = d[3 * i + 2]
-                for k in range(2):
-                    acc = 0.0
-                    for a in range(nq):
-                        t = 0.0
-                        for b in range(nq):
-                            t += He[i, k, a, b] * d[b]
-                        hd[i, k, a] = t
-                        acc += d[a] * t
-                    dl[3 * i + k] += 0.5 * acc + 0.5 * th * th * oe[i, k]
-                    for a in range(nq):
-                        J[3 * i + k, a] += hd[i, k, a]
-                    J[3 * i + k, 3 * i + 2] += th * oe[i, k]
-        # s = K dl + kr, f_d = Jᵀ s, K_d = Jᵀ K J + Σ s_r ∂²dl_r/∂d²
-        for a in range(nq):
-            t = kr[a]
-            for b in range(nq):
-                t += Ke[a, b] * dl[b]
-            sl[a] = t
-        for a in range(nq):
-            t = 0.0
-            for r in range(nq):
-                t += J[r, a] * sl[r]
-            fd[a] = t
-        # J is the identity but for the rows of the nodes' x and z (3i, 3i + 1, i ≥ 1)
+        # the force at U: d, dl, s = K·dl + kr, f_d = Jᵀ·s and the products H·d (real)
+        alpha = _half_force(X0[e], nn, nq, U[e], Ke, He, oe, order2, kr, fq, d, dl, fd, sl, hd)
+        # J = I + dJ, dJ the rows H·d + θ̄·o of the nodes' x and z (3i, 3i + 1, i ≥ 1)
         n_rows = 2 * (nn - 1) if order2 else 0
+        for m in range(n_rows):
+            i, k = 1 + m // 2, m % 2
+            for b in range(nq):
+                dJ[m, b] = hd[i, k, b]
+            dJ[m, 3 * i + 2] += d[3 * i + 2] * oe[i, k]
+        # K_d = Jᵀ·K·J + Σ s_r ∂²dl_r/∂d²: KJ = K + K·dJ, K_d = KJ + dJᵀ·KJ + Σ s_r H_r
         for a in range(nq):
             for b in range(nq):
                 KJ[a, b] = Ke[a, b]
             for m in range(n_rows):
-                r = 3 * (1 + m // 2) + m % 2
-                w = Ke[a, r]
+                w = Ke[a, 3 * (1 + m // 2) + m % 2]
                 for b in range(nq):
-                    KJ[a, b] += w * (J[r, b] - (1.0 if r == b else 0.0))
+                    KJ[a, b] += w * dJ[m, b]
         for a in range(nq):
             for b in range(nq):
                 Kd[a, b] = KJ[a, b]
         for m in range(n_rows):
-            r = 3 * (1 + m // 2) + m % 2
+            i, k = 1 + m // 2, m % 2
+            r = 3 * i + k
+            w = sl[r]
             for a in range(nq):
-                w = J[r, a] - (1.0 if r == a else 0.0)
-                if w != 0.0:
-                    for b in range(nq):
-                        Kd[a, b] += w * KJ[r, b]
-        if order2:
-            for i in range(1, nn):
-                for k in range(2):
-                    w = sl[3 * i + k]
-                    for a in range(nq):
-                        for b in range(nq):
-                            Kd[a, b] += w * He[i, k, a, b]
-                    Kd[3 * i + 2, 3 * i + 2] += w * oe[i, k]
-        _pull_back(X0[e], nn, nq, fd, d, c, s, dx, dz, L2, fq)
+                v = dJ[m, a]
+                for b in range(nq):
+                    Kd[a, b] += v * KJ[r, b] + w * He[i, k, a, b]
+            Kd[3 * i + 2, 3 * i + 2] += w * oe[i, k]
         # T = ∂d/∂q and the frame's stiffness ∂(Tᵀ f_d)/∂q, by complex steps of the frame
         for j in range(nq):
             fdc[j] = fd[j]

@@ -357,7 +357,6 @@ class ModalStructure(CompiledStructure):
         else:
             self.reduced, self.reduced_body_path, self.reduced_body_reused = cached_reduced_spring(
                 d, resolution, cutoff_hz, cache_dir, station_spacing=station_spacing)
-        self.station_spacing = station_spacing
         self._mesh = mesh_design(d, self.reduced.resolution)
         self.stations = design_stations(d, self._mesh, station_spacing)
         self.halves = half_bodies(self.reduced)

@@ -45,9 +45,7 @@ FMU_STEP = 1e-3
 def fmu_samples(frequency, amplitude, dt=FMU_STEP):
     """``rig.sine_excitation``'s motion sampled every dt (s), as an FMU master steps it."""
     t = np.arange(0.0, (CYCLES + 0.25) / frequency + 1e-12, dt)
-    phase = frequency * t
-    envelope = np.where(phase < 1.0, 0.5 * (1.0 - np.cos(np.pi * phase)), 1.0)
-    return t, PRELOAD + amplitude * envelope * np.sin(2.0 * np.pi * phase)
+    return t, rig.sine_excitation_velocity(PRELOAD, amplitude, frequency, t)[0]
 
 
 def measure(spring, frequency, amplitude, t, z) -> dict:
@@ -78,15 +76,14 @@ def peak_MPa(spring, frequency, amplitude, steps_per_cycle) -> float:
 
 def ensemble(frequency=5.0, amplitude=3e-3) -> dict:
     """The ``--ensemble`` measurement (see the module docstring)."""
-    uniform, default = (LeafSpring("taper-4leaf", step_control=StepControl.off()),
-                        LeafSpring("taper-4leaf"))
+    uniform, default, fmu = (LeafSpring("taper-4leaf", step_control=StepControl.off()),
+                             LeafSpring("taper-4leaf"),
+                             LeafSpring("taper-4leaf", step_control=StepControl.fmu()))
     springs = {
         "converged 6400": (uniform, 6400),
         "converged 12800": (uniform, 12800),
-        "fmu 1 ms, z and vz from the master": (LeafSpring("taper-4leaf",
-                                                          step_control=StepControl.fmu()), None),
-        "fmu 1 ms": (LeafSpring("taper-4leaf", step_control=StepControl.fmu()),
-                     round(1.0 / (frequency * FMU_STEP))),
+        "fmu 1 ms, z and vz from the master": (fmu, None),
+        "fmu 1 ms": (fmu, round(1.0 / (frequency * FMU_STEP))),
         "fmu 1 ms, 1 ms trials": (default, round(1.0 / (frequency * FMU_STEP))),
         "stress command": (default, SPC),
     }

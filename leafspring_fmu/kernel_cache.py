@@ -94,17 +94,18 @@ class _ContentKeyedLocator(_CacheLocator):
     kernel's module and of what it imports."""
 
     def __init__(self, py_func, py_file):
-        self._py_file = Path(py_file).resolve()
+        self._source = Path(py_file).resolve()
+        self._py_file = str(self._source)     # numba's name, a str (its warnings need one)
         self._lineno = py_func.__code__.co_firstlineno
-        root = package_root(self._py_file)
+        root = package_root(self._source)
         self._cache_path = str(package_cache_dir(root).joinpath(
-            *self._py_file.parent.relative_to(root).parts))
+            *self._source.parent.relative_to(root).parts))
 
     def get_cache_path(self):
         return self._cache_path
 
     def get_source_stamp(self):
-        return source_digest(self._py_file)
+        return source_digest(self._source)
 
     def get_disambiguator(self):
         return str(self._lineno)

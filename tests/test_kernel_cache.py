@@ -104,6 +104,42 @@ def test_an_unwritable_cache_path_compiles_in_memory_with_one_warning(tmp_path):
     assert len(result["problems"]) == 1 and "not writable" in result["problems"][0]
 
 
+UNCACHABLE = '''
+import ctypes, ctypes.util, json, sys, warnings
+from leafspring_fmu.kernel_cache import cached_njit
+cos = ctypes.CDLL(ctypes.util.find_library("m")).cos
+cos.argtypes, cos.restype = [ctypes.c_double], ctypes.c_double
+
+
+@cached_njit()
+def ctypes_cos(x):               # a ctypes pointer: numba cannot cache it
+    return cos(x)
+
+
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    value = ctypes_cos(0.0)
+print(json.dumps(dict(value=value, warnings=[str(w.message) for w in caught])))
+'''
+
+
+def test_a_kernel_numba_cannot_cache_compiles_with_numbas_warning(tmp_path):
+    """numba warns (with the locator's file name, a str) and compiles in memory; with a
+    Path there its warning raised TypeError and the kernel did not compile."""
+    pkg = tmp_path / "ctypespkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "kern.py").write_text(UNCACHABLE)
+    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(tmp_path / "cache")}
+    child = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                            "import ctypespkg.kern", str(tmp_path)], env=env,
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == 0, child.stderr
+    result = json.loads(child.stdout.strip().splitlines()[-1])
+    assert result["value"] == 1.0
+    assert any("Cannot cache compiled function \"ctypes_cos\"" in w for w in result["warnings"])
+
+
 LOCKED = '''
 import sys, time
 from pathlib import Path

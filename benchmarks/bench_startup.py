@@ -1,14 +1,17 @@
 """How long the FMU takes to start in a fresh Python: cold (empty kernel cache, an FMU
-without usable kernels of its own, as one built on a machine with another CPU), with an
-empty cache but the kernels the FMU carries (built on a machine like this one), warm in
-a new unpack folder, warm in a folder used before — through ``fmpy.simulate_fmu`` (which
-unpacks into a new temporary folder at every call) and through ``FMU2Slave`` — and the
-compile time of each kernel on the cold start; prints JSON.
+without usable kernels of its own, as one built with another numba version), with an
+empty cache and the portable kernels the FMU carries (with this machine's cache keys and
+with another CPU's: an FMU built on another machine), warm in a new unpack folder, warm
+in a folder used before — through ``fmpy.simulate_fmu`` (which unpacks into a new
+temporary folder at every call) and through ``FMU2Slave`` — the compile time of each
+kernel on the cold start, and the step time with the portable kernels against this
+machine's own (1000 steps of 5 Hz ±3 mm, six alternating pairs of processes); prints
+JSON.
 
     python benchmarks/bench_startup.py [--design taper-4leaf] [--repeat 3]
 
-Every run is a new process (``python -c``), timed from its start to the end of its first
-10 steps; the cold runs use an empty cache folder (``LEAFSPRING_FMU_CACHE_DIR``), the warm
+Every start is a new process (``python -c``), timed from its start to the end of its
+first 10 steps; the cold runs use an empty cache folder (``LEAFSPRING_FMU_CACHE_DIR``), the warm
 ones the folder the build filled. Issue 12's targets: warm start in a new unpack folder
 <= 5 s, cold start <= 30 s (2-core machine).
 """
@@ -27,6 +30,11 @@ from pathlib import Path
 from leafspring_fmu import build_fmu
 from leafspring_fmu.kernel_cache import CACHE_DIR_VARIABLE, CARRIED_FOLDER
 
+START_STEPS = 10               # steps of a start
+TIMED_STEPS = 1000             # steps of the step-time comparison (1 ms each)
+STEP_ROUNDS = 6                # alternating pairs of runs of it (portable, this machine's)
+OTHER_CPU = "x86-64"           # NUMBA_CPU_NAME of another CPU's cache keys (code runs here)
+
 SIMULATE = '''
 import sys
 from fmpy import simulate_fmu
@@ -34,7 +42,7 @@ simulate_fmu(sys.argv[1], stop_time=0.01, output_interval=1e-3, start_values={"z
 '''
 
 SLAVE = '''
-import json, sys, time, zipfile
+import json, math, sys, time, zipfile
 from collections import defaultdict
 from numba.core import event
 from fmpy import read_model_description
@@ -54,7 +62,7 @@ class CompileTimes(event.Listener):
 
 
 event.register("numba:compile", CompileTimes())
-fmu, folder = sys.argv[1], sys.argv[2]
+fmu, folder, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
 t_start = time.perf_counter()
 zipfile.ZipFile(fmu).extractall(folder)   # a new folder: unpacked as a tool unpacks it
 md = read_model_description(fmu)
@@ -68,13 +76,14 @@ slave.enterInitializationMode()
 slave.setReal([vr["z"]], [0.05003])
 slave.exitInitializationMode()
 t_init = time.perf_counter()
-for k in range(10):
+for k in range(steps):
+    slave.setReal([vr["z"]], [0.05003 + 0.003 * math.sin(2 * math.pi * 5.0 * (k + 1) * 1e-3)])
     slave.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
     slave.getReal([vr["Fz"], vr["stiffness"]])
 t_steps = time.perf_counter()
 slave.terminate()
 slave.freeInstance()
-print(json.dumps(dict(instantiate_to_initialized_s=t_init - t0, ten_steps_s=t_steps - t_init,
+print(json.dumps(dict(instantiate_to_initialized_s=t_init - t0, steps_s=t_steps - t_init,
                       compile_s=dict(sorted(compile_s.items(), key=lambda kv: -kv[1])))))
 '''
 
@@ -93,7 +102,7 @@ def run(script, args, env) -> tuple[float, dict]:
 
 def without_carried_kernels(fmu: Path, dest: Path) -> Path:
     """A copy of ``fmu`` without the kernels its build compiled (resources/kernels): what
-    an FMU built on a machine with another CPU is on this one."""
+    an FMU built with another numba or Python version is here."""
     with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as copy:
         for item in source.infolist():
             if not item.filename.startswith(f"resources/{CARRIED_FOLDER}/"):
@@ -115,21 +124,39 @@ def main() -> None:
         fmu = build_fmu(args.design, tmp / "bench.fmu")          # fills the warm cache
         result["build_with_warmup_s"] = time.perf_counter() - start
 
+        carried_env = {**os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_carried")}
         result["carried_kernels_empty_cache_fmu2slave_s"] = run(
-            SLAVE, [fmu, tmp / "seeded_folder"],
-            {**os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_seeded")})[0]
+            SLAVE, [fmu, tmp / "carried_folder", START_STEPS], carried_env)[0]
+        result["carried_kernels_empty_cache_other_cpu_fmu2slave_s"] = run(
+            SLAVE, [fmu, tmp / "carried_folder_2", START_STEPS],
+            {**os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_carried_2"),
+             "NUMBA_CPU_NAME": OTHER_CPU})[0]
         result["carried_kernels_empty_cache_simulate_fmu_s"] = run(SIMULATE, [fmu], {
-            **os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_seeded_2")})[0]
+            **os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_carried_3")})[0]
         elsewhere = without_carried_kernels(fmu, tmp / "built_elsewhere.fmu")
-        wall, cold = run(SLAVE, [elsewhere, tmp / "cold_folder"], cold_env)
+        wall, cold = run(SLAVE, [elsewhere, tmp / "cold_folder", START_STEPS], cold_env)
         result["cold_fmu2slave_s"] = wall
         result["cold_instantiate_to_initialized_s"] = cold["instantiate_to_initialized_s"]
         result["cold_compile_s_per_kernel"] = cold["compile_s"]
         result["cold_simulate_fmu_s"] = run(SIMULATE, [elsewhere], {
             **os.environ, CACHE_DIR_VARIABLE: str(tmp / "empty_cache_2")})[0]
 
-        new_folder = [run(SLAVE, [fmu, tmp / f"new_{k}"], warm_env)[0] for k in range(args.repeat)]
-        same_folder = [run(SLAVE, [fmu, tmp / "new_0"], warm_env)[0] for _ in range(args.repeat)]
+        step_us = {"portable": [], "machine": []}     # alternating: the machine's phases shared
+        for k in range(STEP_ROUNDS):
+            for kind, env in (("portable", {**carried_env, CACHE_DIR_VARIABLE: str(tmp / f"empty_{k}")}),
+                              ("machine", warm_env)):
+                out = run(SLAVE, [fmu, tmp / f"{kind}_steps_{k}", TIMED_STEPS], env)[1]
+                step_us[kind].append(1e6 * out["steps_s"] / TIMED_STEPS)
+        ratios = sorted(p / m for p, m in zip(step_us["portable"], step_us["machine"]))
+        result.update(step_us_portable_kernels=min(step_us["portable"]),
+                      step_us_machine_kernels=min(step_us["machine"]),
+                      step_portable_over_machine_median=ratios[len(ratios) // 2],
+                      step_us_runs=step_us)
+
+        new_folder = [run(SLAVE, [fmu, tmp / f"new_{k}", START_STEPS], warm_env)[0]
+                      for k in range(args.repeat)]
+        same_folder = [run(SLAVE, [fmu, tmp / "new_0", START_STEPS], warm_env)[0]
+                       for _ in range(args.repeat)]
         simulate = [run(SIMULATE, [fmu], warm_env)[0] for _ in range(args.repeat)]
         result.update(warm_new_folder_fmu2slave_s=min(new_folder),
                       warm_same_folder_fmu2slave_s=min(same_folder),

@@ -16,9 +16,13 @@ package folders are kept (least recently used go first). An unreadable entry (tr
 corrupt) is logged and compiled again; an unwritable cache folder makes the kernels
 compile in memory, with one logged warning. ``compile_lock`` lets the first of several
 processes that start at once compile while the others wait and then load its entries.
-An FMU carries its package's entries compiled at build time (``CARRIED_FOLDER``), and
-``seed`` copies them into an empty cache: on a machine with the build machine's CPU and
-numba the FMU then starts without compiling.
+An FMU carries its package's kernels compiled at build time for any CPU of the
+architecture (numba's CPU name ``generic``, ``PORTABLE_CPU``: the instruction set every
+x86-64 or arm64 CPU has), in ``resources/kernels`` beside its package (``CARRIED_FOLDER``).
+A kernel the machine's cache has no entry of is loaded from there, so an FMU built on
+another machine starts without compiling wherever numba and Python are the versions it
+was built with (numba keys every entry by its own version). The builds compile those
+portable kernels into ``<root>/portable`` (``PORTABLE_FOLDER``), once per code version.
 """
 from __future__ import annotations
 
@@ -34,12 +38,15 @@ from functools import lru_cache
 from pathlib import Path
 
 from numba import njit
-from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
+from numba.core.caching import (CompileResultCacheImpl, FunctionCache, IndexDataCacheFile,
+                                _CacheLocator)
 
 from .source_closure import import_closure
 
 CACHE_DIR_VARIABLE = "LEAFSPRING_FMU_CACHE_DIR"
-CARRIED_FOLDER = "kernels"     # an FMU's resources/kernels/: its entries of the build machine
+CARRIED_FOLDER = "kernels"     # an FMU's resources/kernels/: its portable kernels
+PORTABLE_CPU = "generic"       # numba's CPU name (NUMBA_CPU_NAME) of code for any CPU
+PORTABLE_FOLDER = "portable"   # <root>/portable/: the builds' portable kernels, per package
 KEEP_PACKAGES = 8              # package folders (code versions) kept per cache root
 LOCK_TIMEOUT_S = 900.0         # longest wait for another process's compile
 LOCK_FILE = ".compile.lock"
@@ -47,6 +54,7 @@ USED_MARKER = ".last_used"     # touched when a process starts using a package f
 
 log = logging.getLogger(__name__)
 problems: list[str] = []       # cache problems of this process, for the FMU to log
+carried_loads: list[str] = []  # kernels this process loaded from an FMU's portable ones
 
 
 @lru_cache(maxsize=None)
@@ -104,6 +112,15 @@ class _ContentKeyedLocator(_CacheLocator):
     def get_cache_path(self):
         return self._cache_path
 
+    def carried_path(self):
+        """Where an FMU carries this kernel's portable entries (``CARRIED_FOLDER`` beside
+        the package, in the module's folder), or None if the package has none there."""
+        root = package_root(self._source)
+        carried = root.parent / CARRIED_FOLDER
+        if not carried.is_dir():
+            return None
+        return str(carried.joinpath(*self._source.parent.relative_to(root).parts))
+
     def get_source_stamp(self):
         return source_digest(self._source)
 
@@ -127,19 +144,57 @@ class _KernelCacheImpl(CompileResultCacheImpl):
 
 
 class KernelCache(FunctionCache):
-    """numba's function cache in the content-keyed folder; an entry that cannot be read
-    is logged, dropped and compiled again."""
+    """numba's function cache in the content-keyed folder, and then the portable entries
+    the FMU carries (if the package is an FMU's copy); an entry that cannot be read is
+    logged, dropped (the machine's) and compiled again."""
     _impl_class = _KernelCacheImpl
+
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        carried = self._impl.locator.carried_path()
+        self._carried = None if carried is None else IndexDataCacheFile(
+            carried, self._impl.filename_base, self._impl.locator.get_source_stamp())
 
     def load_overload(self, sig, target_context):
         try:
-            return super().load_overload(sig, target_context)
+            data = super().load_overload(sig, target_context)
         except Exception as exc:       # a truncated or corrupt entry: compile it again
             _problem(f"kernel cache entry of {self._name} in {self.cache_path} is unreadable "
                      f"({exc!r}); it is compiled again")
             with contextlib.suppress(OSError):
                 self.flush()
             return None
+        if data is None and self._carried is not None:
+            data = self._load_carried(sig, target_context)
+        return data
+
+    def _load_carried(self, sig, target_context):
+        """The FMU's portable entry of ``sig`` (None if it has none or it is unreadable)."""
+        codegen = target_context.codegen()
+        _, _, code_hashes = self._index_key(sig, codegen)
+        key = (sig, portable_magic_tuple(codegen), code_hashes)
+        try:
+            data = self._carried.load(key)
+            if data is None:
+                return None
+            data = self._impl.rebuild(target_context, data)
+        except Exception as exc:
+            _problem(f"the FMU's portable kernel {self._name} is unreadable ({exc!r}); "
+                     "it is compiled")
+            return None
+        carried_loads.append(self._py_func.__qualname__)
+        return data
+
+
+def portable_magic_tuple(codegen) -> tuple:
+    """numba's codegen key (target triple, CPU name, CPU features) of portable code for the
+    architecture of ``codegen``: what a process with NUMBA_CPU_NAME=generic compiles."""
+    return (codegen.magic_tuple()[0], PORTABLE_CPU, "")
+
+
+def portable_cache_root() -> Path:
+    """Where the builds compile the portable kernels (a kernel cache root of its own)."""
+    return cache_root() / PORTABLE_FOLDER
 
 
 def cached_njit(**options):
@@ -182,46 +237,18 @@ def entry_files(folder: Path, python_tag: str = "") -> dict:
     return entries
 
 
-def seed(package_dir: Path, carried: Path) -> int:
-    """Copy the cache entries an FMU carries (``carried``: its resources/kernels folder,
-    filled at build time) into the package's cache folder, for each kernel that has no
-    file there yet (data files first, the index last, so that no reader sees an index
-    without its data); returns how many kernels were seeded. numba keys every entry by
-    the CPU and its own version: on another CPU the carried ones are never used and the
-    kernels compile beside them. Never raises: a problem is logged and kernels compile."""
-    carried = Path(carried)
-    if not carried.is_dir():
-        return 0
-    folder = package_cache_dir(Path(package_dir))
-    present = entry_files(folder)
-    seeded = 0
-    try:
-        for kernel, files in entry_files(carried).items():
-            if kernel in present:
-                continue
-            for relative in sorted(files, key=lambda f: f.suffix == ".nbi"):
-                target = folder / relative
-                target.parent.mkdir(parents=True, exist_ok=True)
-                partial = target.with_name(f"{target.name}.{os.getpid()}.partial")
-                try:
-                    shutil.copyfile(carried / relative, partial)
-                    os.replace(partial, target)
-                finally:
-                    partial.unlink(missing_ok=True)
-            seeded += 1
-    except OSError as exc:
-        _problem_once(f"the FMU's compiled kernels could not be copied into {folder} ({exc}); "
-                      "the rest compile")
-    return seeded
-
-
-@contextlib.contextmanager
 def compile_lock(package_dir: Path):
     """Hold the package's compile lock (waits while another process compiles its
     kernels; at most ``LOCK_TIMEOUT_S``, then goes on unlocked). Marks the package
     folder as used and removes the least recently used ones beyond ``KEEP_PACKAGES``.
     Cache folder problems never raise: without a lock the kernels still compile."""
-    folder = package_cache_dir(Path(package_dir))
+    return folder_lock(package_cache_dir(Path(package_dir)))
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path):
+    """``compile_lock`` of the package cache folder ``folder`` (of any cache root)."""
+    folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / USED_MARKER).touch()
@@ -277,13 +304,15 @@ else:
 
 def _remove_least_recently_used(root: Path, keep: Path) -> None:
     """Delete package folders of ``root`` beyond the ``KEEP_PACKAGES`` most recently
-    used (``keep`` always stays)."""
+    used (``keep`` always stays; the portable kernels' root, ``PORTABLE_FOLDER``, is no
+    package folder: it bounds its own)."""
     def last_used(folder):
         try:
             return (folder / USED_MARKER).stat().st_mtime
         except OSError:
             return 0.0
-    folders = sorted((f for f in root.iterdir() if f.is_dir() and f != keep),
+    folders = sorted((f for f in root.iterdir()
+                      if f.is_dir() and f != keep and f.name != PORTABLE_FOLDER),
                      key=last_used, reverse=True)
     for old in folders[KEEP_PACKAGES - 1:]:
         shutil.rmtree(old, ignore_errors=True)

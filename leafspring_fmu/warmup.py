@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .kernel_cache import compile_lock, package_cache_dir, problems, seed
+from .kernel_cache import carried_loads, compile_lock, package_cache_dir, problems
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 WARMUP_DEFLECTION = 1e-3       # m, the installed deflection of the warm-up spring
@@ -27,31 +27,30 @@ class WarmupReport:
     seconds: float
     cache_dir: str
     problems: tuple
-    seeded: int = 0           # kernels copied into the cache from the FMU's own
+    carried: int = 0          # of ``loaded``: the FMU's portable kernels (``kernel_cache``)
 
     def message(self) -> str:
         text = (f"numba kernels: {self.loaded} loaded from the cache, {self.compiled} compiled, "
                 f"{self.seconds:.1f} s (cache {self.cache_dir}"
-                + (f"; {self.seeded} kernels seeded from the FMU's" if self.seeded else "") + ")")
+                + (f"; {self.carried} of them the FMU's portable kernels" if self.carried else "")
+                + ")")
         return text + "".join(f"; {p}" for p in self.problems)
 
 
-def warm_kernels(design, fidelity: str = "beam", reduced_body=None,
-                 carried=None) -> WarmupReport:
+def warm_kernels(design, fidelity: str = "beam", reduced_body=None) -> WarmupReport:
     """Run the FMU's path once on ``design`` (a Design, built-in name or .toml path):
     a spring of each seat mounting option, preloaded to 1 mm as the FMU's initialization
     does (``LeafSpring.preload``: the step kernel, not the rig loop), dynamic and
     quasi-static steps with and without the static stiffness in the step, the stiffness
-    on request. ``reduced_body``: the modal fidelity's ``.npz``; ``carried``: an FMU's
-    folder of kernels compiled at build time, seeded into an empty cache first
-    (``kernel_cache.seed``)."""
+    on request. ``reduced_body``: the modal fidelity's ``.npz``. A kernel the cache has
+    no entry of comes from the FMU's portable ones if its package is an FMU's copy that
+    carries them, or is compiled."""
     from .design import load_design
     from .model import LeafSpring
     design = load_design(design)
     extra = {} if reduced_body is None else {"reduced_body": reduced_body}
     start = time.perf_counter()
     with compile_lock(PACKAGE_DIR):
-        seeded = seed(PACKAGE_DIR, carried) if carried is not None else 0
         for seat_x_prescribed in (False, True):
             spring = LeafSpring(design, fidelity=fidelity, seat_x_prescribed=seat_x_prescribed, **extra)
             spring.preload(WARMUP_DEFLECTION)
@@ -63,7 +62,7 @@ def warm_kernels(design, fidelity: str = "beam", reduced_body=None,
                 spring.stiffness()
     loaded, compiled = kernel_counts()
     return WarmupReport(loaded, compiled, time.perf_counter() - start,
-                        str(package_cache_dir(PACKAGE_DIR)), tuple(problems), seeded)
+                        str(package_cache_dir(PACKAGE_DIR)), tuple(problems), len(carried_loads))
 
 
 def kernel_counts() -> tuple[int, int]:

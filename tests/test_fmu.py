@@ -472,10 +472,10 @@ FIRST_STEP = textwrap.dedent("""
 """)
 
 
-def first_step(unzipdir: Path, cache: Path) -> tuple:
+def first_step(unzipdir: Path, cache: Path, extra_env: dict = {}) -> tuple:
     """A fresh Python with the kernel cache in ``cache`` runs the unpacked FMU to its
     first step: (numba kernels loaded, compiled, the warm-up's log message, Fz (N))."""
-    env = {**os.environ, "LEAFSPRING_FMU_CACHE_DIR": str(cache)}
+    env = {**os.environ, "LEAFSPRING_FMU_CACHE_DIR": str(cache), **extra_env}
     out = subprocess.run([sys.executable, "-c", FIRST_STEP, str(unzipdir)], env=env, check=True,
                          capture_output=True, text=True).stdout
     message = next(line for line in out.splitlines() if "numba kernels:" in line)
@@ -484,21 +484,29 @@ def first_step(unzipdir: Path, cache: Path) -> tuple:
     return int(loaded), int(compiled), message, fz
 
 
-def test_the_fmu_carries_its_kernels_and_starts_from_them_in_an_empty_cache(fmu, tmp_path):
-    """The FMU carries the kernels its build compiled (resources/kernels): a fresh process
-    with an empty kernel cache on a machine with this CPU and numba seeds them and
-    compiles nothing; a truncated carried entry is logged and compiled again, and the
-    step is the same."""
+# a CPU name other than numba's "generic" whose code runs here (numba keeps this machine's
+# CPU features with it): the cache keys of a machine with another CPU
+OTHER_CPU = "x86-64"
+
+
+def test_the_fmu_carries_portable_kernels_and_starts_from_them_in_an_empty_cache(fmu, tmp_path):
+    """The FMU carries its kernels compiled for any CPU of the architecture
+    (resources/kernels): a fresh process with an empty kernel cache, with this machine's
+    cache keys and with another CPU's, loads them all and compiles nothing, with the
+    API's force; a truncated carried entry is logged and compiled, and the step is the
+    same."""
     path, md, unzipdir = fmu
     carried = Path(unzipdir) / "resources" / "kernels"
     files = sorted(carried.rglob("*.nbc"))
     assert files and sorted(carried.rglob("*.nbi"))
     loaded, compiled, message, fz = first_step(Path(unzipdir), tmp_path / "empty")
     assert compiled == 0 and loaded > 0, message
-    assert "kernels seeded from the FMU's" in message
+    assert f"{loaded} of them the FMU's portable kernels" in message
     spring = LeafSpring("taper-4leaf")
     spring.preload(0.02)
     assert fz == pytest.approx(spring.step(H, 0.02)["Fz"], rel=1e-9)
+    elsewhere = first_step(Path(unzipdir), tmp_path / "empty_other_cpu", {"NUMBA_CPU_NAME": OTHER_CPU})
+    assert elsewhere[:2] == (loaded, 0) and elsewhere[3] == fz, elsewhere[2]
     broken = tmp_path / "broken"        # a copy with a kernel the FMU loads cut short
     extract(str(path), unzipdir=str(broken))
     for entry in (broken / "resources" / "kernels").glob("step_kernel.balance_outputs-*.nbc"):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -33,7 +34,7 @@ from tinypkg.kern import scaled
 value = scaled(1.5)
 print(json.dumps(dict(value=value, hits=sum(scaled.stats.cache_hits.values()),
                       misses=sum(scaled.stats.cache_misses.values()),
-                      problems=kernel_cache.problems)))
+                      problems=kernel_cache.problems, carried=kernel_cache.carried_loads)))
 '''
 
 
@@ -48,8 +49,8 @@ def make_package(parent: Path, factor: float = 2.0) -> Path:
     return pkg
 
 
-def run_kernel(folder: Path, cache: Path) -> dict:
-    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(cache)}
+def run_kernel(folder: Path, cache: Path, extra_env: dict = {}) -> dict:
+    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(cache), **extra_env}
     child = subprocess.run([sys.executable, "-c", RUN, str(folder)], env=env,
                            capture_output=True, text=True, timeout=300)
     assert child.returncode == 0, child.stderr
@@ -182,29 +183,60 @@ def test_the_cache_keeps_the_most_recently_used_packages(tmp_path, monkeypatch):
     assert len(kept) == kernel_cache.KEEP_PACKAGES
 
 
-def test_seeding_copies_only_the_kernels_the_machine_has_no_entry_of(tmp_path, monkeypatch):
-    """``seed`` (an FMU's carried entries into the cache): a kernel is copied whole (index
-    and data) only where the cache has no file of it for this Python; an entry the machine
-    has is left as it is; an entry of another Python does not block; no partial files."""
-    carried, target = tmp_path / "carried", tmp_path / "cache"
-    files = {"mod.k-10.py311.nbi": b"k index", "mod.k-10.py311.1.nbc": b"k data",
-             "sub/mod.j-5.py311.nbi": b"j index", "sub/mod.j-5.py311.1.nbc": b"j data",
-             "sub/mod.j-5.py311.2.nbc": b"j data 2",
-             "mod.h-3.py311.nbi": b"h index", "mod.h-3.py311.1.nbc": b"h data"}
-    for name, data in files.items():
-        (carried / name).parent.mkdir(parents=True, exist_ok=True)
-        (carried / name).write_bytes(data)
-    target.mkdir()
-    (target / "mod.h-3.py311.nbi").write_bytes(b"the machine's own index")
-    (target / "mod.k-10.py312.nbi").write_bytes(b"another Python's index")
-    monkeypatch.setattr(kernel_cache, "package_cache_dir", lambda package_dir: target)
-    assert kernel_cache.seed(tmp_path / "pkg", carried) == 2            # k and j, not h
-    for name in ("mod.k-10.py311.nbi", "mod.k-10.py311.1.nbc", "sub/mod.j-5.py311.nbi",
-                 "sub/mod.j-5.py311.1.nbc", "sub/mod.j-5.py311.2.nbc"):
-        assert (target / name).read_bytes() == files[name]
-    assert (target / "mod.h-3.py311.nbi").read_bytes() == b"the machine's own index"
-    assert not (target / "mod.h-3.py311.1.nbc").exists()
-    assert (target / "mod.k-10.py312.nbi").read_bytes() == b"another Python's index"
-    assert not list(target.rglob("*.partial"))
-    assert kernel_cache.seed(tmp_path / "pkg", carried) == 0             # all present now
-    assert kernel_cache.seed(tmp_path / "pkg", tmp_path / "no such folder") == 0
+def carry_portable_kernels(code: Path, cache: Path) -> Path:
+    """Compile tinypkg's kernel for any CPU (numba's ``generic``) into ``cache`` and put
+    its entries beside the package as an FMU carries them (``CARRIED_FOLDER``)."""
+    first = run_kernel(code, cache, {"NUMBA_CPU_NAME": kernel_cache.PORTABLE_CPU})
+    assert (first["hits"], first["misses"]) == (0, 1)
+    shutil.copytree(cache / "tinypkg", code / kernel_cache.CARRIED_FOLDER)
+    return code / kernel_cache.CARRIED_FOLDER
+
+
+# a CPU name other than numba's "generic" whose code runs here (numba keeps this machine's
+# CPU features with it): the cache keys of a machine with another CPU
+OTHER_CPU = "x86-64"
+
+
+@pytest.mark.parametrize("cpu", [None, OTHER_CPU])
+def test_a_kernel_loads_from_the_portable_entries_beside_its_package(tmp_path, cpu):
+    """A process whose cache has no entry of the kernel (with this CPU's cache keys, or
+    another's) loads it from the portable entries carried beside its package and
+    compiles nothing; without them it compiles."""
+    make_package(tmp_path / "code")
+    carry_portable_kernels(tmp_path / "code", tmp_path / "build_cache")
+    env = {} if cpu is None else {"NUMBA_CPU_NAME": cpu}
+    result = run_kernel(tmp_path / "code", tmp_path / "empty", env)
+    assert (result["value"], result["hits"], result["misses"]) == (3.0, 1, 0)
+    assert result["carried"] == ["scaled"] and result["problems"] == []
+    make_package(tmp_path / "plain")
+    plain = run_kernel(tmp_path / "plain", tmp_path / "empty", env)
+    assert (plain["value"], plain["hits"], plain["misses"], plain["carried"]) == (3.0, 0, 1, [])
+
+
+def test_an_unreadable_portable_entry_is_logged_and_compiled(tmp_path):
+    make_package(tmp_path / "code")
+    carried = carry_portable_kernels(tmp_path / "code", tmp_path / "build_cache")
+    for entry in carried.glob("kern.scaled-*.nbc"):
+        entry.write_bytes(entry.read_bytes()[:40])
+    result = run_kernel(tmp_path / "code", tmp_path / "empty")
+    assert (result["value"], result["hits"], result["misses"], result["carried"]) == (3.0, 0, 1, [])
+    assert len(result["problems"]) == 1 and "portable kernel" in result["problems"][0]
+    again = run_kernel(tmp_path / "code", tmp_path / "empty")   # the machine's entry now
+    assert (again["hits"], again["misses"], again["carried"], again["problems"]) == (1, 0, [], [])
+
+
+def test_the_portable_root_is_no_package_folder_of_the_cache(tmp_path, monkeypatch):
+    root = tmp_path / "cache"
+    monkeypatch.setenv(kernel_cache.CACHE_DIR_VARIABLE, str(root))
+    kernel_cache.cache_root.cache_clear()
+    try:
+        for i in range(kernel_cache.KEEP_PACKAGES + 2):
+            (root / f"old_{i:02d}").mkdir(parents=True)
+        (kernel_cache.portable_cache_root() / "pkg").mkdir(parents=True)
+        with kernel_cache.compile_lock(tmp_path / "current"):
+            pass
+        assert (root / kernel_cache.PORTABLE_FOLDER / "pkg").is_dir()
+        assert len([f for f in root.iterdir() if f.name != kernel_cache.PORTABLE_FOLDER]) == \
+            kernel_cache.KEEP_PACKAGES
+    finally:
+        kernel_cache.cache_root.cache_clear()

@@ -26,7 +26,7 @@ from pythonfmu import FmuBuilder
 from ..design import Design, design_path, load_design
 from ..errors import DesignError
 from .bundle import copy_runtime
-from .warm import WarmupError, warm_resources
+from .warm import WarmupError, finish_warmup, start_warmup
 from .model_description import complete_model_description
 from .native_binary import PLATFORM_FOLDER, NativeLayerError, binary_files
 from .slave import DESIGN_FILE, REDUCED_BODY_FILE
@@ -77,7 +77,8 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
 
     ``warm_cache``: compile the FMU's kernels into this machine's kernel cache, in a
     fresh Python, so that the FMU starts in seconds here (``leafspring_fmu.kernel_cache``),
-    and carry them in the FMU (``resources/kernels``) for machines with this CPU.
+    and, beside it, for any CPU of this architecture, carried in the FMU
+    (``resources/kernels``) for machines with the same numba and Python.
 
     Raises DesignError for an invalid design (or one the fidelity does not support) and
     FmuBuildError for anything else."""
@@ -144,25 +145,33 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
         if problems:
             raise FmuBuildError(["fmpy.validation: " + p for p in problems])
         if warm_cache:
+            machine = start_warmup(staging, identifier)
+            portable = start_warmup(staging, identifier, portable=True)
             try:
-                report = warm_resources(staging, identifier)
+                finish_warmup(machine)
+                report = finish_warmup(portable)
             except WarmupError as exc:
                 raise FmuBuildError(str(exc)) from exc
-            _add_kernels(candidate, Path(report["cache_dir"]), staging / package)
+            finally:
+                for child in (machine, portable):
+                    if child.returncode is None:
+                        child.kill()
+                        child.communicate()
+            _add_kernels(candidate, Path(report["cache_dir"]))
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(candidate, path)
     return path
 
 
-def _add_kernels(fmu: Path, cache_folder: Path, package_dir: Path) -> None:
-    """Put the kernels the warm-up compiled for this FMU's copy of the package (its cache
-    folder, entries of this Python; of both fidelities if both were built from this code)
-    into the FMU as resources/kernels/, for ``kernel_cache.seed`` on machines with this
-    CPU and numba (nothing if the warm-up could not write the cache). Under the cache's
-    compile lock: no other process writes an entry meanwhile."""
-    from ..kernel_cache import CARRIED_FOLDER, compile_lock, entry_files
+def _add_kernels(fmu: Path, cache_folder: Path) -> None:
+    """Put the portable kernels the build compiled for this FMU's copy of the package (its
+    folder under ``kernel_cache.portable_cache_root``, entries of this Python; of both
+    fidelities if both were built from this code) into the FMU as resources/kernels/
+    (nothing if the warm-up could not write them). Under that root's compile lock: no
+    other build writes an entry meanwhile."""
+    from ..kernel_cache import CARRIED_FOLDER, entry_files, folder_lock
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
-    with compile_lock(package_dir), zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
+    with folder_lock(cache_folder), zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
         for files in entry_files(cache_folder, tag).values():
             for relative in files:
                 archive.write(cache_folder / relative,

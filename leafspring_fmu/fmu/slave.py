@@ -317,12 +317,10 @@ class LeafSpringSlave(Fmi2Slave):
     def warm_up(cls, resources):
         """Compile, or load from the kernel cache, every kernel an FMU of this class with
         ``resources`` runs (``warmup.warm_kernels`` on its design and fidelity)."""
-        from ..kernel_cache import CARRIED_FOLDER
         from ..warmup import warm_kernels   # lazy: the build needs no model
         resources = Path(resources)
         reduced_body = resources / REDUCED_BODY_FILE if cls.fidelity == "modal" else None
-        return warm_kernels(resources / DESIGN_FILE, cls.fidelity, reduced_body,
-                            carried=resources / CARRIED_FOLDER)
+        return warm_kernels(resources / DESIGN_FILE, cls.fidelity, reduced_body)
 
     def _warm_up_once(self) -> None:
         """Before the first spring of this process: the kernels from the cache (or

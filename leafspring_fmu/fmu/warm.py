@@ -5,6 +5,7 @@ of the FMU, in any unpack folder, loads its compiled kernels instead of compilin
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -12,6 +13,8 @@ import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
+
+from ..kernel_cache import CACHE_DIR_VARIABLE, PORTABLE_CPU, portable_cache_root
 
 ENTRY_CLASS = "LeafSpringFMU"       # the slave class of the generated entry script
 
@@ -35,13 +38,29 @@ def warm_resources(resources: Path, identifier: str) -> dict:
     build's staging folder) is ``resources`` and whose model identifier is
     ``identifier``; return the warm-up report (loaded, compiled, seconds, cache_dir,
     problems). Raises WarmupError if the FMU's path fails in the fresh Python."""
-    child = subprocess.run(
+    return finish_warmup(start_warmup(resources, identifier))
+
+
+def start_warmup(resources: Path, identifier: str, *, portable: bool = False) -> subprocess.Popen:
+    """``warm_resources`` started in its fresh Python (``finish_warmup`` waits for it);
+    ``portable``: compiled for any CPU of this architecture, into the portable kernels'
+    root (``kernel_cache.portable_cache_root``), for the FMU to carry. The build runs the
+    machine's and the portable warm-up side by side."""
+    env = dict(os.environ)
+    if portable:
+        env.update({"NUMBA_CPU_NAME": PORTABLE_CPU, CACHE_DIR_VARIABLE: str(portable_cache_root())})
+    return subprocess.Popen(
         [sys.executable, "-c", _CHILD.format(entry_class=ENTRY_CLASS), str(resources), identifier],
-        capture_output=True, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def finish_warmup(child: subprocess.Popen) -> dict:
+    """The report of a ``start_warmup`` child (WarmupError if it failed)."""
+    out, err = child.communicate()
     if child.returncode != 0:
         raise WarmupError(f"warming the kernel cache failed (exit status {child.returncode}):\n"
-                          + child.stderr.strip()[-4000:])
-    return json.loads(child.stdout.strip().splitlines()[-1])
+                          + err.strip()[-4000:])
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def warm_fmu(fmu: Path) -> dict:

@@ -3,6 +3,7 @@ wraps (LeafSpring.dynamic / quasi_static), fmpy's validator, the design file's n
 and an independent C++ co-simulation engine (libcosim)."""
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -514,6 +515,19 @@ def test_the_fmu_carries_portable_kernels_and_starts_from_them_in_an_empty_cache
     loaded2, compiled2, message2, fz2 = first_step(broken, tmp_path / "empty2")
     assert compiled2 >= 1 and "unreadable" in message2, message2
     assert fz2 == fz
+
+
+def test_warmup_of_an_fmu_in_an_empty_cache_loads_its_portable_kernels(fmu, tmp_path, monkeypatch,
+                                                                         capsys):
+    """``leafspring warmup FMU`` in a cache that has never seen its code: every kernel
+    from the FMU's portable ones, nothing compiled; a path that is no FMU is refused."""
+    path, _, _ = fmu
+    monkeypatch.setenv("LEAFSPRING_FMU_CACHE_DIR", str(tmp_path / "empty"))
+    assert main(["warmup", str(path), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["compiled"] == 0 and report["carried"] == report["loaded"] > 0, report
+    assert main(["warmup", str(tmp_path / "missing.fmu")]) == 1
+    assert "missing.fmu: not a readable FMU" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- FMU state

@@ -1,6 +1,7 @@
-"""``leafspring warmup [DESIGN | FMU] [--fidelity beam|modal] [--json]``: fill this
-machine's kernel cache, so that the FMU (or the model API) starts without compiling —
-for a container image or the nodes of a cluster."""
+"""``leafspring warmup [DESIGN | FMU] [--fidelity beam|modal] [--json]``: make the FMU
+(or the model API) start without compiling here — for a container image or the nodes of
+a cluster: every kernel it runs is loaded (from this machine's kernel cache, or an FMU's
+portable kernels) or compiled into this machine's cache."""
 from __future__ import annotations
 
 import argparse
@@ -31,13 +32,14 @@ def execute(args: argparse.Namespace) -> int:
     else:
         from ..warmup import warm_kernels
         r = warm_kernels(args.target, args.fidelity)
-        report = dict(loaded=r.loaded, compiled=r.compiled, seconds=r.seconds,
+        report = dict(loaded=r.loaded, compiled=r.compiled, carried=r.carried, seconds=r.seconds,
                       cache_dir=r.cache_dir, problems=list(r.problems))
     report["cache_root"] = str(cache_root())
     if args.json:
         print(json.dumps(report, indent=2))
     else:
-        print(f"{args.target}: {report['loaded']} kernel signatures loaded from the cache, "
+        carried = f" ({report['carried']} of them the FMU's portable kernels)" if report["carried"] else ""
+        print(f"{args.target}: {report['loaded']} kernel signatures loaded from the cache{carried}, "
               f"{report['compiled']} compiled, {report['seconds']:.1f} s; cache {report['cache_dir']}")
         for problem in report["problems"]:
             print(f"  warning: {problem}")

@@ -24,8 +24,9 @@ resources, identifier = sys.argv[1], sys.argv[2]
 sys.path.insert(0, resources)
 slave = getattr(importlib.import_module(identifier), {entry_class!r})
 report = slave.warm_up(resources)
-print(json.dumps(dict(loaded=report.loaded, compiled=report.compiled, seconds=report.seconds,
-                      cache_dir=report.cache_dir, problems=list(report.problems))))
+print(json.dumps(dict(loaded=report.loaded, compiled=report.compiled, carried=report.carried,
+                      seconds=report.seconds, cache_dir=report.cache_dir,
+                      problems=list(report.problems))))
 """
 
 
@@ -36,8 +37,8 @@ class WarmupError(RuntimeError):
 def warm_resources(resources: Path, identifier: str) -> dict:
     """Warm the kernel cache for the FMU whose ``resources/`` folder (unpacked, or the
     build's staging folder) is ``resources`` and whose model identifier is
-    ``identifier``; return the warm-up report (loaded, compiled, seconds, cache_dir,
-    problems). Raises WarmupError if the FMU's path fails in the fresh Python."""
+    ``identifier``; return the warm-up report (loaded, compiled, carried: of the loaded
+    the FMU's portable kernels, seconds, cache_dir, problems). Raises WarmupError if the FMU's path fails in the fresh Python."""
     return finish_warmup(start_warmup(resources, identifier))
 
 

@@ -21,8 +21,9 @@ architecture (numba's CPU name ``generic``, ``PORTABLE_CPU``: the instruction se
 x86-64 or arm64 CPU has), in ``resources/kernels`` beside its package (``CARRIED_FOLDER``).
 A kernel the machine's cache has no entry of is loaded from there, so an FMU built on
 another machine starts without compiling wherever numba and Python are the versions it
-was built with (numba keys every entry by its own version). The builds compile those
-portable kernels into ``<root>/portable`` (``PORTABLE_FOLDER``), once per code version.
+was built with (numba keys every entry by its own version and the target triple). The
+builds compile those portable kernels into ``<root>/portable`` (``PORTABLE_FOLDER``),
+once per code version.
 """
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ import time
 from functools import lru_cache
 from pathlib import Path
 
+from numba import __version__ as numba_version
 from numba import njit
 from numba.core.caching import (CompileResultCacheImpl, FunctionCache, IndexDataCacheFile,
                                 _CacheLocator)
@@ -45,6 +47,7 @@ from .source_closure import import_closure
 
 CACHE_DIR_VARIABLE = "LEAFSPRING_FMU_CACHE_DIR"
 CARRIED_FOLDER = "kernels"     # an FMU's resources/kernels/: its portable kernels
+FMU_RESOURCES = "resources"    # the FMU's folder that holds its package and CARRIED_FOLDER
 PORTABLE_CPU = "generic"       # numba's CPU name (NUMBA_CPU_NAME) of code for any CPU
 PORTABLE_FOLDER = "portable"   # <root>/portable/: the builds' portable kernels, per package
 KEEP_PACKAGES = 8              # package folders (code versions) kept per cache root
@@ -114,10 +117,11 @@ class _ContentKeyedLocator(_CacheLocator):
 
     def carried_path(self):
         """Where an FMU carries this kernel's portable entries (``CARRIED_FOLDER`` beside
-        the package, in the module's folder), or None if the package has none there."""
+        the package in the FMU's ``resources/``, in the module's folder), or None if the
+        package is no FMU's copy that carries them."""
         root = package_root(self._source)
         carried = root.parent / CARRIED_FOLDER
-        if not carried.is_dir():
+        if root.parent.name != FMU_RESOURCES or not carried.is_dir():
             return None
         return str(carried.joinpath(*self._source.parent.relative_to(root).parts))
 
@@ -163,24 +167,30 @@ class KernelCache(FunctionCache):
                      f"({exc!r}); it is compiled again")
             with contextlib.suppress(OSError):
                 self.flush()
-            return None
+            data = None
         if data is None and self._carried is not None:
             data = self._load_carried(sig, target_context)
         return data
 
     def _load_carried(self, sig, target_context):
-        """The FMU's portable entry of ``sig`` (None if it has none or it is unreadable)."""
+        """The FMU's portable entry of ``sig`` (None if it has none or it is unreadable,
+        said once per process)."""
         codegen = target_context.codegen()
         _, _, code_hashes = self._index_key(sig, codegen)
         key = (sig, portable_magic_tuple(codegen), code_hashes)
         try:
             data = self._carried.load(key)
-            if data is None:
-                return None
-            data = self._impl.rebuild(target_context, data)
+            if data is not None:
+                data = self._impl.rebuild(target_context, data)
         except Exception as exc:
             _problem(f"the FMU's portable kernel {self._name} is unreadable ({exc!r}); "
                      "it is compiled")
+            return None
+        if data is None:
+            _problem_once(f"kernels the FMU carries no portable entry of for numba "
+                          f"{numba_version}, Python {sys.version_info.major}."
+                          f"{sys.version_info.minor} and {key[1][0]} (an FMU built with other "
+                          "versions) are compiled here")
             return None
         carried_loads.append(self._py_func.__qualname__)
         return data

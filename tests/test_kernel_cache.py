@@ -200,29 +200,62 @@ OTHER_CPU = "x86-64"
 @pytest.mark.parametrize("cpu", [None, OTHER_CPU])
 def test_a_kernel_loads_from_the_portable_entries_beside_its_package(tmp_path, cpu):
     """A process whose cache has no entry of the kernel (with this CPU's cache keys, or
-    another's) loads it from the portable entries carried beside its package and
-    compiles nothing; without them it compiles."""
-    make_package(tmp_path / "code")
-    carry_portable_kernels(tmp_path / "code", tmp_path / "build_cache")
+    another's) loads it from the portable entries carried beside its package in an
+    FMU's resources/ and compiles nothing; without them, or in another folder, it
+    compiles."""
+    code = tmp_path / "fmu" / kernel_cache.FMU_RESOURCES
+    make_package(code)
+    carry_portable_kernels(code, tmp_path / "build_cache")
     env = {} if cpu is None else {"NUMBA_CPU_NAME": cpu}
-    result = run_kernel(tmp_path / "code", tmp_path / "empty", env)
+    result = run_kernel(code, tmp_path / "empty", env)
     assert (result["value"], result["hits"], result["misses"]) == (3.0, 1, 0)
     assert result["carried"] == ["scaled"] and result["problems"] == []
     make_package(tmp_path / "plain")
     plain = run_kernel(tmp_path / "plain", tmp_path / "empty", env)
     assert (plain["value"], plain["hits"], plain["misses"], plain["carried"]) == (3.0, 0, 1, [])
+    shutil.copytree(code, tmp_path / "not_an_fmu")           # kernels/ beside, not in resources/
+    other = run_kernel(tmp_path / "not_an_fmu", tmp_path / "empty_2", env)
+    assert (other["hits"], other["misses"], other["carried"]) == (0, 1, [])
+
+
+def test_a_kernel_the_fmu_carries_no_portable_entry_of_compiles_with_one_warning(tmp_path):
+    """Carried entries of other code (as of an FMU built with another numba): compiled,
+    and said why."""
+    code = tmp_path / "fmu" / kernel_cache.FMU_RESOURCES
+    make_package(code, factor=5.0)
+    other = tmp_path / "other" / kernel_cache.FMU_RESOURCES
+    make_package(other)
+    shutil.copytree(carry_portable_kernels(other, tmp_path / "build_cache"),
+                    code / kernel_cache.CARRIED_FOLDER)
+    result = run_kernel(code, tmp_path / "empty")
+    assert (result["value"], result["hits"], result["misses"], result["carried"]) == (7.5, 0, 1, [])
+    assert len(result["problems"]) == 1 and "no portable entry" in result["problems"][0]
 
 
 def test_an_unreadable_portable_entry_is_logged_and_compiled(tmp_path):
-    make_package(tmp_path / "code")
-    carried = carry_portable_kernels(tmp_path / "code", tmp_path / "build_cache")
+    code = tmp_path / "fmu" / kernel_cache.FMU_RESOURCES
+    make_package(code)
+    carried = carry_portable_kernels(code, tmp_path / "build_cache")
     for entry in carried.glob("kern.scaled-*.nbc"):
         entry.write_bytes(entry.read_bytes()[:40])
-    result = run_kernel(tmp_path / "code", tmp_path / "empty")
+    result = run_kernel(code, tmp_path / "empty")
     assert (result["value"], result["hits"], result["misses"], result["carried"]) == (3.0, 0, 1, [])
     assert len(result["problems"]) == 1 and "portable kernel" in result["problems"][0]
-    again = run_kernel(tmp_path / "code", tmp_path / "empty")   # the machine's entry now
+    again = run_kernel(code, tmp_path / "empty")                # the machine's entry now
     assert (again["hits"], again["misses"], again["carried"], again["problems"]) == (1, 0, [], [])
+
+
+def test_a_corrupt_machine_entry_falls_back_to_the_portable_one(tmp_path):
+    code = tmp_path / "fmu" / kernel_cache.FMU_RESOURCES
+    make_package(code)
+    cache = tmp_path / "cache"
+    assert run_kernel(code, cache)["misses"] == 1          # the machine's entry first
+    carry_portable_kernels(code, tmp_path / "build_cache")
+    for entry in (cache / "tinypkg").glob("kern.scaled-*.nbc"):
+        entry.write_bytes(b"garbage")
+    result = run_kernel(code, cache)
+    assert (result["value"], result["hits"], result["misses"], result["carried"]) == (3.0, 1, 0, ["scaled"])
+    assert len(result["problems"]) == 1 and "unreadable" in result["problems"][0]
 
 
 def test_the_portable_root_is_no_package_folder_of_the_cache(tmp_path, monkeypatch):

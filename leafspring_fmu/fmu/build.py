@@ -11,6 +11,7 @@ problem.
 """
 from __future__ import annotations
 
+import logging
 import re
 import shutil
 import sys
@@ -31,6 +32,8 @@ from .model_description import complete_model_description
 from .native_binary import PLATFORM_FOLDER, NativeLayerError, binary_files
 from .slave import DESIGN_FILE, REDUCED_BODY_FILE
 from .variables import fmu_variables
+
+log = logging.getLogger(__name__)
 
 FIDELITIES = ("beam", "modal")
 RESOLUTIONS = ("coarse", "medium", "fine")     # of the modal fidelity's reduction
@@ -145,37 +148,43 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
         if problems:
             raise FmuBuildError(["fmpy.validation: " + p for p in problems])
         if warm_cache:
-            machine = start_warmup(staging, identifier)
-            portable = start_warmup(staging, identifier, portable=True)
+            children = []
             try:
-                finish_warmup(machine)
-                report = finish_warmup(portable)
+                children.append(start_warmup(staging, identifier))
+                children.append(start_warmup(staging, identifier, portable=True))
+                reports = [finish_warmup(child) for child in children]
             except WarmupError as exc:
                 raise FmuBuildError(str(exc)) from exc
             finally:
-                for child in (machine, portable):
+                for child in children:
                     if child.returncode is None:
                         child.kill()
                         child.communicate()
-            _add_kernels(candidate, Path(report["cache_dir"]))
+            if not _add_kernels(candidate, Path(reports[1]["cache_dir"])):
+                log.warning("the FMU carries no portable kernels (%s): it compiles them at its "
+                            "first start on a machine whose cache has not got them",
+                            "; ".join(reports[1]["problems"]) or "none were written")
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(candidate, path)
     return path
 
 
-def _add_kernels(fmu: Path, cache_folder: Path) -> None:
+def _add_kernels(fmu: Path, cache_folder: Path) -> int:
     """Put the portable kernels the build compiled for this FMU's copy of the package (its
     folder under ``kernel_cache.portable_cache_root``, entries of this Python; of both
     fidelities if both were built from this code) into the FMU as resources/kernels/
-    (nothing if the warm-up could not write them). Under that root's compile lock: no
-    other build writes an entry meanwhile."""
+    (nothing if the warm-up could not write them); returns how many files. Under that
+    root's compile lock: no other build writes an entry meanwhile."""
     from ..kernel_cache import CARRIED_FOLDER, entry_files, folder_lock
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    added = 0
     with folder_lock(cache_folder), zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
         for files in entry_files(cache_folder, tag).values():
             for relative in files:
                 archive.write(cache_folder / relative,
                               f"resources/{CARRIED_FOLDER}/{relative.as_posix()}")
+                added += 1
+    return added
 
 
 def _stage_reduced_body(design: Design, resolution: str, station_spacing, cache_dir,

@@ -14,8 +14,6 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from ..kernel_cache import CACHE_DIR_VARIABLE, PORTABLE_CPU, portable_cache_root
-
 ENTRY_CLASS = "LeafSpringFMU"       # the slave class of the generated entry script
 
 _CHILD = """
@@ -47,9 +45,11 @@ def start_warmup(resources: Path, identifier: str, *, portable: bool = False) ->
     ``portable``: compiled for any CPU of this architecture, into the portable kernels'
     root (``kernel_cache.portable_cache_root``), for the FMU to carry. The build runs the
     machine's and the portable warm-up side by side."""
+    from ..kernel_cache import CACHE_DIR_VARIABLE, PORTABLE_CPU, portable_cache_root
     env = dict(os.environ)
-    if portable:
-        env.update({"NUMBA_CPU_NAME": PORTABLE_CPU, CACHE_DIR_VARIABLE: str(portable_cache_root())})
+    if portable:      # no CPU features, no Intel SVML (a library the user's machine may lack)
+        env.update({"NUMBA_CPU_NAME": PORTABLE_CPU, "NUMBA_CPU_FEATURES": "",
+                    "NUMBA_DISABLE_INTEL_SVML": "1", CACHE_DIR_VARIABLE: str(portable_cache_root())})
     return subprocess.Popen(
         [sys.executable, "-c", _CHILD.format(entry_class=ENTRY_CLASS), str(resources), identifier],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)

@@ -108,9 +108,9 @@ class _ContentKeyedLocator(_CacheLocator):
         self._source = Path(py_file).resolve()
         self._py_file = str(self._source)     # numba's name, a str (its warnings need one)
         self._lineno = py_func.__code__.co_firstlineno
-        root = package_root(self._source)
-        self._cache_path = str(package_cache_dir(root).joinpath(
-            *self._source.parent.relative_to(root).parts))
+        self._root = package_root(self._source)
+        self._module_folder = self._source.parent.relative_to(self._root).parts
+        self._cache_path = str(package_cache_dir(self._root).joinpath(*self._module_folder))
 
     def get_cache_path(self):
         return self._cache_path
@@ -119,11 +119,10 @@ class _ContentKeyedLocator(_CacheLocator):
         """Where an FMU carries this kernel's portable entries (``CARRIED_FOLDER`` beside
         the package in the FMU's ``resources/``, in the module's folder), or None if the
         package is no FMU's copy that carries them."""
-        root = package_root(self._source)
-        carried = root.parent / CARRIED_FOLDER
-        if root.parent.name != FMU_RESOURCES or not carried.is_dir():
+        carried = self._root.parent / CARRIED_FOLDER
+        if self._root.parent.name != FMU_RESOURCES or not carried.is_dir():
             return None
-        return str(carried.joinpath(*self._source.parent.relative_to(root).parts))
+        return str(carried.joinpath(*self._module_folder))
 
     def get_source_stamp(self):
         return source_digest(self._source)

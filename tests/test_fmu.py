@@ -473,10 +473,10 @@ FIRST_STEP = textwrap.dedent("""
 """)
 
 
-def first_step(unzipdir: Path, cache: Path, extra_env: dict = {}) -> tuple:
+def first_step(unzipdir: Path, cache: Path, extra_env: dict | None = None) -> tuple:
     """A fresh Python with the kernel cache in ``cache`` runs the unpacked FMU to its
     first step: (numba kernels loaded, compiled, the warm-up's log message, Fz (N))."""
-    env = {**os.environ, "LEAFSPRING_FMU_CACHE_DIR": str(cache), **extra_env}
+    env = {**os.environ, "LEAFSPRING_FMU_CACHE_DIR": str(cache), **(extra_env or {})}
     out = subprocess.run([sys.executable, "-c", FIRST_STEP, str(unzipdir)], env=env, check=True,
                          capture_output=True, text=True).stdout
     message = next(line for line in out.splitlines() if "numba kernels:" in line)

@@ -49,8 +49,8 @@ def make_package(parent: Path, factor: float = 2.0) -> Path:
     return pkg
 
 
-def run_kernel(folder: Path, cache: Path, extra_env: dict = {}) -> dict:
-    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(cache), **extra_env}
+def run_kernel(folder: Path, cache: Path, extra_env: dict | None = None) -> dict:
+    env = {**os.environ, kernel_cache.CACHE_DIR_VARIABLE: str(cache), **(extra_env or {})}
     child = subprocess.run([sys.executable, "-c", RUN, str(folder)], env=env,
                            capture_output=True, text=True, timeout=300)
     assert child.returncode == 0, child.stderr

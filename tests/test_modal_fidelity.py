@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from leafspring_fmu import LeafSpring, load_design
-from leafspring_fmu.solid.modal_spring import ModalLeafSpring, corotated_halves
+from leafspring_fmu.solid.corotated import corotated_halves
+from leafspring_fmu.solid.modal_spring import ModalLeafSpring
 
 PRELOAD = 0.05003
 

@@ -152,7 +152,7 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
             try:
                 children.append(start_warmup(staging, identifier))
                 children.append(start_warmup(staging, identifier, portable=True))
-                reports = [finish_warmup(child) for child in children]
+                _, portable = [finish_warmup(child) for child in children]
             except WarmupError as exc:
                 raise FmuBuildError(str(exc)) from exc
             finally:
@@ -160,10 +160,10 @@ def build_fmu(design: Union[str, Path, Design] = "taper-4leaf", path: Union[str,
                     if child.returncode is None:
                         child.kill()
                         child.communicate()
-            if not _add_kernels(candidate, Path(reports[1]["cache_dir"])):
+            if not _add_kernels(candidate, Path(portable["cache_dir"])):
                 log.warning("the FMU carries no portable kernels (%s): it compiles them at its "
                             "first start on a machine whose cache has not got them",
-                            "; ".join(reports[1]["problems"]) or "none were written")
+                            "; ".join(portable["problems"]) or "none were written")
         path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(candidate, path)
     return path

@@ -36,7 +36,8 @@ def warm_resources(resources: Path, identifier: str) -> dict:
     """Warm the kernel cache for the FMU whose ``resources/`` folder (unpacked, or the
     build's staging folder) is ``resources`` and whose model identifier is
     ``identifier``; return the warm-up report (loaded, compiled, carried: of the loaded
-    the FMU's portable kernels, seconds, cache_dir, problems). Raises WarmupError if the FMU's path fails in the fresh Python."""
+    the FMU's portable kernels, seconds, cache_dir, problems). Raises WarmupError if the
+    FMU's path fails in the fresh Python."""
     return finish_warmup(start_warmup(resources, identifier))
 
 

@@ -64,7 +64,6 @@ from .. import joints
 from ..records import BeamLeaves
 from ..structure import NO_LINK, CompiledStructure, controls, make_system
 from .assembly import von_mises
-from .corotated import corotated_halves  # noqa: F401  (the kernel, also imported from here)
 from .body import cached_reduced_spring, design_hash, load as load_body
 from .reduction import DEFAULT_CUTOFF_HZ, ReducedSpring
 from .dummy import design_stations

@@ -11,6 +11,13 @@ then B then A, for ``--rounds`` rounds. On a shared virtual machine whose speed 
 cannot tell a 3 % change; bursts a fraction of a second long, interleaved, see the same
 phases of the machine, so the medians and minima of their CPU times can.
 
+The same revision twice (REF_A = REF_B) is an A/A test: one code under two names, each
+compiled on its own (numba caches each name's kernels apart). It measures the floor of
+the comparison: two A/A runs of 7e83636 with both versions' kernels loaded from the
+cache agreed within 2.6 % (README, "Is one version slower than another?"). Run it twice
+when a version's kernels are not cached yet: in one A/A run, the version compiled in the
+measuring process ran up to 9 % slower.
+
 The work is ``bench_model``'s: taper-4leaf from rest at the bottom of ±9 mm at 3 Hz about
 50.03 mm, 1 ms steps, ``--steps`` steps per burst, through ``dynamic`` (the compiled rig
 loop), ``step`` (one Python call per step) and ``step(stiffness=True)``, and the
@@ -58,10 +65,10 @@ def package_name(ref: str) -> str:
     return f"ls_{sha}"
 
 
-def export_package(ref: str, folder: Path) -> str:
+def export_package(ref: str, folder: Path, suffix: str = "") -> str:
     """Put ``leafspring_fmu`` of git revision ``ref`` (or the work tree) into ``folder``
-    under a name of its own (``package_name``); returns that name."""
-    name = package_name(ref)
+    under a name of its own (``package_name`` + ``suffix``); returns that name."""
+    name = package_name(ref) + suffix
     if ref == "worktree":
         archive = subprocess.run(["tar", "-c", "--exclude=__pycache__", "leafspring_fmu"],
                                  cwd=REPO, check=True, capture_output=True).stdout
@@ -112,7 +119,8 @@ class Version:
 def perf_map(packages) -> Path:
     """Write /tmp/perf-<pid>.map, which ``perf report`` reads to name JIT code: the
     address of every function of every compiled library of ``packages`` (names as
-    "<package>.<module>.<function>", so the two versions stay apart). Libraries loaded
+    "<package>.<module>.<function>", and "<package>:<name>" for the helpers numba defines
+    in every library, such as NRT_incref, so the two versions stay apart). Libraries loaded
     from the kernel cache have no LLVM IR to name them by: ``--perf`` compiles into an
     empty cache."""
     from numba.core.registry import CPUDispatcher
@@ -130,8 +138,10 @@ def perf_map(packages) -> Path:
                     ir = overload.library.get_llvm_str()
                     for symbol in re.findall(r'^define [^@]*@"?([^"( ]+)"?\(', ir, re.M):
                         address = overload.library.get_pointer_to_function(symbol)
-                        if address:
-                            functions[address] = readable(symbol)
+                        if address:         # numba's helpers (NRT_incref …) in each library
+                            name = readable(symbol)
+                            functions[address] = (name if name.startswith(package + ".")
+                                                  else f"{package}:{name}")
     path = Path(f"/tmp/perf-{os.getpid()}.map")
     addresses = sorted(functions)
     with path.open("w") as out:
@@ -163,12 +173,13 @@ def main() -> None:
                              "name numba's functions (kernels compiled into an empty cache); "
                              "then: perf report -i PERF_DATA --sort sym")
     args = parser.parse_args()
-    if package_name(args.ref_a) == package_name(args.ref_b):
-        parser.error(f"{args.ref_a} and {args.ref_b} are the same revision")
+    same = package_name(args.ref_a) == package_name(args.ref_b)
+    suffixes = ("_a", "_b") if same else ("", "")
     with tempfile.TemporaryDirectory() as tmp:
         if args.perf:
             os.environ[CACHE_DIR_VARIABLE] = str(Path(tmp) / "empty_kernel_cache")
-        names = [export_package(ref, Path(tmp)) for ref in (args.ref_a, args.ref_b)]
+        names = [export_package(ref, Path(tmp), suffix)
+                 for ref, suffix in zip((args.ref_a, args.ref_b), suffixes)]
         sys.path.insert(0, tmp)
         versions = [Version(name, args.steps) for name in names]
         recorder = None
@@ -196,7 +207,7 @@ def main() -> None:
                         "b_over_a_min": round(mins[1] / mins[0], 4),
                         "b_over_a_median": round(medians[1] / medians[0], 4)}
     print(json.dumps({"benchmark": "two versions interleaved in one process, taper-4leaf",
-                      "a": args.ref_a, "b": args.ref_b, "packages": names,
+                      "a": args.ref_a, "b": args.ref_b, "same_code": same, "packages": names,
                       "rounds": args.rounds, "steps_per_burst": args.steps,
                       "machine": {"cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0]},
                       "cpu_time": result}, indent=1))

@@ -22,7 +22,7 @@ from .outputs import OutputLayout
 from .records import LEAF_GAP_DTYPE, BeamLeaves, BeamOutputs, Contacts, Slider
 from .step_kernel import CarriedLayout, step_constants
 from .stress import StressRecovery
-from .structure import NO_LINK, CompiledStructure, controls, make_system
+from .structure import NO_LINK, CompiledStructure, controls, make_clamp, make_system
 from .u_bolt import preload_compressions, u_bolt_tension
 
 
@@ -157,6 +157,10 @@ class BeamStructure(CompiledStructure):
                 self._system(state), self._output_spec, self._control)
         return constants
 
+    def _clamp(self):
+        """The ``records.Clamp`` of the systems (``_system``) at the U-bolts' current lift."""
+        return make_clamp(self, self._clamp_arm, self._u_bolt_lift0)
+
     def _contact_arrays(self):
         """X0, offsets (n_c, 4, 2), DOFs (n_c, 12), arc start and length of the two master
         segments (n_c, 2; length 0: one segment) of the contacts (``contact._contact_kernel``)."""
@@ -213,7 +217,7 @@ class BeamStructure(CompiledStructure):
             for _ in range(PRELOAD_NEWTON):
                 self.set_laws(design.with_friction(**{key: 0.0 for key in FRICTION_COEFFICIENTS}))
                 u = self._equilibrium(u, state)
-                T = u_bolt_tension(self._system(state).clamp, u)
+                T = u_bolt_tension(self._clamp(), u)
                 if abs(T - P) <= PRELOAD_TENSION_TOLERANCE * P or design.mounting.u_bolt_stiffness == 0.0:
                     return u
                 rate = design.mounting.u_bolt_stiffness if last is None else \
@@ -248,8 +252,7 @@ class BeamStructure(CompiledStructure):
             raise ValueError("clamp_forces: the design's clamp is 'rigid' (no U-bolt clamp)")
         ev = self.evaluate(state.u, state.v, state, 1.0)
         F_n, body = ev["contact"].F_n, self.mesh.contact_clamp
-        system = self._system(state)
-        return {"u_bolt": float(u_bolt_tension(system.clamp, state.u)),
+        return {"u_bolt": float(u_bolt_tension(self._clamp(), state.u)),
                 "plate": float(F_n[body == 1].sum()), "seat_pad": float(F_n[body == 2].sum())}
 
     @property

@@ -2,7 +2,8 @@
 
 Named tuples: numba compiles an attribute read of one (``ev.F_n``) to the same field
 access as an index, so the kernels read every field by its name and no caller counts
-positions. The arrays' shapes are stated per field; n = unknowns, n_all = all DOFs,
+positions; the ``System``, which most kernels take, is a structref (its docstring says
+why). The arrays' shapes are stated per field; n = unknowns, n_all = all DOFs,
 n_c = contacts, nk = known DOFs, ldab = kl + ku + 1.
 """
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import types
+from numba.experimental import structref
 
 
 class Control(NamedTuple):
@@ -111,27 +114,41 @@ class Clamp(NamedTuple):
     lift0: float              # m: the plate's lift (plate z − seat z) at the preload
 
 
-class System(NamedTuple):
-    """What an evaluation of the structure takes besides (u, v): ``assembly.assemble_system``."""
-    beta_d: float             # stiffness-proportional damping
-    leaves: tuple             # BeamLeaves or ModalLeaves
-    link: BeamLeaves          # the shackle link (no elements with a slider)
-    contact: Contacts
-    law: ContactLaw
-    mu_s: np.ndarray          # (n_c,) interleaf friction coefficients
-    mu_d: np.ndarray
-    friction_code: int        # ``friction.MODEL_CODES``
-    slider: Slider
-    slider_mu_s: float
-    slider_mu_d: float
-    n: int                    # unknowns
-    kl: int
-    ku: int
-    n_known: int
-    reach: np.ndarray         # (n,) envelope of the LU without pivoting (``DofMap.reach``)
-    clamp: Clamp              # the clamp nodes and the seat they follow
-    bushings: Bushings        # the eye bushings (no elements: rigid pins)
-    pin_radius: float         # m: the shackle link's pins (0: frictionless)
+@structref.register
+class SystemType(types.StructRef):
+    """numba's type of a ``System``."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class System(structref.StructRefProxy):
+    """What an evaluation of the structure takes besides (u, v): ``assembly.assemble_system``.
+    Its fields (``SYSTEM_FIELDS``), read by name in compiled code (``system.leaves``):
+
+    - beta_d: stiffness-proportional damping;
+    - leaves: ``BeamLeaves`` or ``ModalLeaves``; link: ``BeamLeaves``, the shackle link (no
+      elements with a slider); contact: ``Contacts``; law: ``ContactLaw``;
+    - mu_s, mu_d: (n_c,) interleaf friction coefficients; friction_code:
+      ``friction.MODEL_CODES``; slider: ``Slider``; slider_mu_s, slider_mu_d;
+    - n (unknowns), kl, ku, n_known; reach: (n,) the envelope of the LU without pivoting
+      (``DofMap.reach``);
+    - clamp: ``Clamp``, the clamp nodes and the seat they follow; bushings: ``Bushings``,
+      the eye bushings (no elements: rigid pins); pin_radius: m, the shackle link's pins
+      (0: frictionless).
+
+    A structref, not a named tuple: a compiled function that takes a named tuple increfs
+    and decrefs every array in it on entry and on exit wherever numba's reference-count
+    pruning cannot pair the two (around the kernels' raise paths), so each call that
+    handed the System's ~35 arrays on cost ~70 atomic operations; a structref is one
+    pointer (a fifth of a step's reference counting, docs/architecture.md). Made by
+    ``structure.make_system``; Python reads none of its fields."""
+
+
+SYSTEM_FIELDS = ("beta_d", "leaves", "link", "contact", "law", "mu_s", "mu_d", "friction_code",
+                 "slider", "slider_mu_s", "slider_mu_d", "n", "kl", "ku", "n_known", "reach",
+                 "clamp", "bushings", "pin_radius")
+structref.define_proxy(System, SystemType, list(SYSTEM_FIELDS))
 
 
 class History(NamedTuple):

@@ -39,14 +39,18 @@ None) and ``f_e``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Optional
 
 import numpy as np
+from numba import config as numba_config
 
 from . import step_kernel
 from .assembly import assemble_system
 from .contact import ContactResult
-from .records import BeamLeaves, Bushings, Clamp, ContactLaw, Control, History, Jacobian, System
+from .jit import kernel
+from .records import (SYSTEM_FIELDS, BeamLeaves, Bushings, Clamp, ContactLaw, Control, History,
+                      Jacobian, System)
 from .solver import CONVERGED, NON_FINITE, NOT_CONVERGED, SINGULAR
 from .step_kernel import (balance_outputs, commit_history, run, state_energies, static_stiffness,
                           write_outputs)
@@ -85,29 +89,48 @@ NO_BUSHINGS = Bushings(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 3)), np.ze
                        np.zeros((0, 6, 6), dtype=np.int64))
 
 
+def make_clamp(structure, clamp_arm, u_bolt_lift0: float = 0.0) -> Clamp:
+    """The ``records.Clamp`` of ``structure``: clamp_arm (n_clamp, 2): the clamp nodes' free
+    positions relative to the seat point (m), in the order of ``DofMap.clamp_slots``;
+    u_bolt_lift0: the U-bolt clamp's ``u_bolt.preload_lift`` (m)."""
+    d, dofs, asm = structure.design, structure.dofs, structure.asm
+    bolt = np.array([dofs.plate_z, dofs.seat_z] if dofs.plate_z >= 0 else [], dtype=np.int64)
+    return Clamp(dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
+                 np.array([dofs.seat_x, dofs.seat_z, dofs.seat_theta], dtype=np.int64),
+                 bolt, asm.targets(bolt.reshape(-1, 2)), float(d.mounting.u_bolt_preload),
+                 float(d.mounting.u_bolt_stiffness), float(u_bolt_lift0))
+
+
 def make_system(structure, leaves, link, contacts, slider, clamp_arm,
                 bushings=NO_BUSHINGS, u_bolt_lift0: float = 0.0) -> System:
     """The ``records.System`` of ``structure`` (its design's laws, DOFs and band) with
-    these leaves, shackle link, contacts and slider; clamp_arm (n_clamp, 2): the clamp
-    nodes' free positions relative to the seat point (m), in the order of
-    ``DofMap.clamp_slots``; u_bolt_lift0: the U-bolt clamp's ``u_bolt.preload_lift`` (m)."""
+    these leaves, shackle link, contacts and slider, and the clamp of ``make_clamp``;
+    with numba's JIT disabled (NUMBA_DISABLE_JIT=1) a plain namespace of its fields."""
     d = structure.design
-    dofs = structure.dofs
-    bolt = np.array([dofs.plate_z, dofs.seat_z] if dofs.plate_z >= 0 else [], dtype=np.int64)
     c, fr = d.contact, d.friction
     law = ContactLaw(c.stiffness, c.exponent, c.linear_stiffness, c.damping, c.damping_ramp,
                      fr.stick_stiffness, fr.stiction_velocity, fr.transition_velocity)
     n_c = structure.n_contacts
     asm = structure.asm
-    return System(d.material.stiffness_damping, leaves, link, contacts, law,
-                  np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
-                  structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
-                  structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.dofs.reach,
-                  Clamp(dofs.clamp_slots, np.ascontiguousarray(clamp_arm, dtype=float),
-                        np.array([dofs.seat_x, dofs.seat_z, dofs.seat_theta], dtype=np.int64),
-                        bolt, asm.targets(bolt.reshape(-1, 2)), float(d.mounting.u_bolt_preload),
-                        float(d.mounting.u_bolt_stiffness), float(u_bolt_lift0)), bushings,
-                  d.mounting.pin_radius if link.dofs.shape[0] else 0.0)
+    fields = (d.material.stiffness_damping, leaves, link, contacts, law,
+              np.full(n_c, fr.interleaf_static), np.full(n_c, fr.interleaf_dynamic),
+              structure.friction_code, slider, fr.shackle_static, fr.shackle_dynamic,
+              structure.dofs.n_unknown, asm.kl, asm.ku, asm.n_known, structure.dofs.reach,
+              make_clamp(structure, clamp_arm, u_bolt_lift0), bushings,
+              d.mounting.pin_radius if link.dofs.shape[0] else 0.0)
+    if numba_config.DISABLE_JIT:
+        return SimpleNamespace(**dict(zip(SYSTEM_FIELDS, fields)))
+    return _compiled_system(*fields)
+
+
+@kernel
+def _compiled_system(beta_d, leaves, link, contact, law, mu_s, mu_d, friction_code, slider,
+                     slider_mu_s, slider_mu_d, n, kl, ku, n_known, reach, clamp, bushings,
+                     pin_radius):
+    """A ``records.System`` made in compiled code (a kernel, so its compile is cached; the
+    proxy's own constructor would compile in every process)."""
+    return System(beta_d, leaves, link, contact, law, mu_s, mu_d, friction_code, slider,
+                  slider_mu_s, slider_mu_d, n, kl, ku, n_known, reach, clamp, bushings, pin_radius)
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:

@@ -119,8 +119,7 @@ class Version:
 def perf_map(packages) -> Path:
     """Write /tmp/perf-<pid>.map, which ``perf report`` reads to name JIT code: the
     address of every function of every compiled library of ``packages`` (names as
-    "<package>.<module>.<function>", and "<package>:<name>" for the helpers numba defines
-    in every library, such as NRT_incref, so the two versions stay apart). Libraries loaded
+    "<package>.<module>.<function>", so the two versions stay apart). Libraries loaded
     from the kernel cache have no LLVM IR to name them by: ``--perf`` compiles into an
     empty cache."""
     from numba.core.registry import CPUDispatcher
@@ -138,10 +137,8 @@ def perf_map(packages) -> Path:
                     ir = overload.library.get_llvm_str()
                     for symbol in re.findall(r'^define [^@]*@"?([^"( ]+)"?\(', ir, re.M):
                         address = overload.library.get_pointer_to_function(symbol)
-                        if address:         # numba's helpers (NRT_incref …) in each library
-                            name = readable(symbol)
-                            functions[address] = (name if name.startswith(package + ".")
-                                                  else f"{package}:{name}")
+                        if address:
+                            functions[address] = readable(symbol)
     path = Path(f"/tmp/perf-{os.getpid()}.map")
     addresses = sorted(functions)
     with path.open("w") as out:

@@ -24,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench_versions import PATHS, export_package
+from bench_versions import PATHS, export_package, package_name
 
 MARK = "@@@ "
 CHILD = """
@@ -78,6 +78,9 @@ def main() -> None:
     parser.add_argument("refs", nargs="+")
     parser.add_argument("--steps", type=int, default=100, help="1 ms steps per burst")
     args = parser.parse_args()
+    names = [package_name(ref) for ref in args.refs]
+    if len(set(names)) < len(names):
+        parser.error(f"revisions {args.refs}: each may be given once (they are {names})")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         counts = {}

@@ -11,10 +11,13 @@ copy an FMU carries under its own name) is cached in
 where ``root`` is ``$LEAFSPRING_FMU_CACHE_DIR`` or the user's cache folder
 (``$XDG_CACHE_HOME`` or ``~/.cache``, ``%LOCALAPPDATA%`` on Windows) + ``leafspring_fmu/
 kernels``, and an entry is valid only for the exact content of the kernel's module and
-of every package module it imports (``source_closure``). At most ``KEEP_PACKAGES``
-package folders are kept (least recently used go first). An unreadable entry (truncated,
-corrupt) is logged and compiled again; an unwritable cache folder makes the kernels
-compile in memory, with one logged warning. ``compile_lock`` lets the first of several
+of every package module it imports (``source_closure``). Each version of that code has
+files of its own (numba's index holds one version's entries; two installed versions of
+the package used in turn would otherwise replace each other's), at most
+``KEEP_VERSIONS`` per kernel, and at most ``KEEP_PACKAGES`` package folders are kept
+(least recently used go first). An unreadable entry (truncated, corrupt) is logged and
+compiled again; an unwritable cache folder makes the kernels compile in memory, with one
+logged warning. ``compile_lock`` lets the first of several
 processes that start at once compile while the others wait and then load its entries.
 An FMU carries its package's kernels compiled at build time for any CPU of the
 architecture (numba's CPU name ``generic``, ``PORTABLE_CPU``: the instruction set every
@@ -28,6 +31,7 @@ once per code version.
 from __future__ import annotations
 
 import contextlib
+import glob
 import hashlib
 import logging
 import os
@@ -51,6 +55,8 @@ FMU_RESOURCES = "resources"    # the FMU's folder that holds its package and CAR
 PORTABLE_CPU = "generic"       # numba's CPU name (NUMBA_CPU_NAME) of code for any CPU
 PORTABLE_FOLDER = "portable"   # <root>/portable/: the builds' portable kernels, per package
 KEEP_PACKAGES = 8              # package folders (code versions) kept per cache root
+KEEP_VERSIONS = 3              # code versions of one kernel kept in a package folder
+DIGEST_IN_NAME = 16            # hex digits of the code's digest in an entry's file name
 LOCK_TIMEOUT_S = 900.0         # longest wait for another process's compile
 LOCK_FILE = ".compile.lock"
 USED_MARKER = ".last_used"     # touched when a process starts using a package folder
@@ -128,7 +134,9 @@ class _ContentKeyedLocator(_CacheLocator):
         return source_digest(self._source)
 
     def get_disambiguator(self):
-        return str(self._lineno)
+        """The kernel's line and its code's digest: numba's file names
+        ("<module>.<kernel>-<line>-<digest>.py311.nbi"), one set per code version."""
+        return f"{self._lineno}-{source_digest(self._source)[:DIGEST_IN_NAME]}"
 
     @classmethod
     def from_function(cls, py_func, py_file):
@@ -157,6 +165,11 @@ class KernelCache(FunctionCache):
         carried = self._impl.locator.carried_path()
         self._carried = None if carried is None else IndexDataCacheFile(
             carried, self._impl.filename_base, self._impl.locator.get_source_stamp())
+
+    def save_overload(self, sig, data):
+        super().save_overload(sig, data)
+        with contextlib.suppress(OSError):
+            remove_old_versions(Path(self.cache_path), self._impl.filename_base)
 
     def load_overload(self, sig, target_context):
         try:
@@ -193,6 +206,21 @@ class KernelCache(FunctionCache):
             return None
         carried_loads.append(self._py_func.__qualname__)
         return data
+
+
+def remove_old_versions(folder: Path, filename_base: str) -> None:
+    """Delete the files of other code versions of the kernel whose numba file name is
+    ``filename_base`` ("<module>.<kernel>-<line>-<digest>.py311") in ``folder`` beyond the
+    ``KEEP_VERSIONS`` most recently written (its own version stays)."""
+    kernel = filename_base.partition("-")[0]        # "<module>.<kernel>": no name has a "-"
+    python_tag = re.search(r"\.py\d+\w*$", filename_base).group()
+    written = {index.name[:-len(".nbi")]: index.stat().st_mtime
+               for index in folder.glob(f"{glob.escape(kernel)}-*{python_tag}.nbi")}
+    others = sorted((stem for stem in written if stem != filename_base), key=written.get,
+                    reverse=True)
+    for stem in others[KEEP_VERSIONS - 1:]:
+        for path in folder.glob(f"{glob.escape(stem)}.*"):        # its index and data
+            path.unlink(missing_ok=True)
 
 
 def portable_magic_tuple(codegen) -> tuple:

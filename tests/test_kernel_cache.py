@@ -80,6 +80,38 @@ def test_editing_a_module_the_kernel_imports_invalidates_its_entry(tmp_path):
     assert (edited["value"], edited["hits"], edited["misses"]) == (6.0, 0, 1)
 
 
+def test_two_versions_of_a_package_used_in_turn_keep_their_entries(tmp_path):
+    """Two installed versions of one package (two virtual environments) share its cache
+    folder: each loads its own entries after the other ran."""
+    cache = tmp_path / "cache"
+    make_package(tmp_path / "old", factor=2.0)
+    make_package(tmp_path / "new", factor=4.0)
+    assert run_kernel(tmp_path / "old", cache)["misses"] == 1
+    assert run_kernel(tmp_path / "new", cache)["misses"] == 1
+    for folder, value in (("old", 3.0), ("new", 6.0), ("old", 3.0)):
+        again = run_kernel(tmp_path / folder, cache)
+        assert (again["value"], again["hits"], again["misses"]) == (value, 1, 0)
+
+
+def test_a_kernel_keeps_its_most_recently_written_code_versions(tmp_path):
+    """Every edit is a code version with files of its own; beyond KEEP_VERSIONS per
+    kernel the oldest go."""
+    cache = tmp_path / "cache"
+    factors = [1.0 + k for k in range(kernel_cache.KEEP_VERSIONS + 2)]
+    for k, factor in enumerate(factors):
+        make_package(tmp_path / f"v{k}", factor=factor)
+        assert run_kernel(tmp_path / f"v{k}", cache)["misses"] == 1
+        time.sleep(0.05)                # distinct modification times of the index files
+    indexes = list((cache / "tinypkg").glob("kern.scaled-*.nbi"))
+    assert len(indexes) == kernel_cache.KEEP_VERSIONS
+    data = list((cache / "tinypkg").glob("kern.scaled-*.nbc"))
+    assert len(data) == kernel_cache.KEEP_VERSIONS              # one signature each
+    newest = run_kernel(tmp_path / f"v{len(factors) - 1}", cache)
+    assert (newest["value"], newest["hits"]) == (1.5 * factors[-1], 1)
+    oldest = run_kernel(tmp_path / "v0", cache)                 # removed: compiled again
+    assert (oldest["value"], oldest["hits"], oldest["misses"]) == (1.5, 0, 1)
+
+
 @pytest.mark.parametrize("damage", ["truncate", "garbage"])
 def test_a_corrupt_entry_is_logged_and_compiled_again(tmp_path, damage):
     cache = tmp_path / "cache"

@@ -16,7 +16,7 @@ function of its compiled libraries, which names them). With two or more versions
 one's B/A against the first, and the functions whose counts differ the most.
 
 A count does not drift with the machine as a time does, but it is not exact either: in
-A/A runs (7e83636 twice) the totals differed by 0.2-1.0 %, nearly all of it in the
+A/A runs (7e83636 twice) the totals differed by -0.2 to +1.0 %, nearly all of it in the
 triangular solves (``solver.profile_solve``, ``profile_bilinear``) and malloc. With the
 same code, data and calls, one branch of the solve's inner loop ran 1,240 times in one
 process and 49,290 in another: a vectorised loop whose runtime checks depend on where
@@ -28,8 +28,8 @@ where a difference lies, and ``bench_versions``' times for how much it costs. va
 reports a CPU of its own to the program (here "haswell" on a znver3 host), so numba's
 target is pinned to what valgrind reports, for both the native compile and the measured
 run: the counts are those of code compiled for that CPU. Each version compiles natively
-into an empty kernel cache (under a minute, two versions at a time) and then runs under
-valgrind (about four minutes).
+into an empty kernel cache (under a minute) and then runs under valgrind (about four
+minutes, 1-2 GB of memory), as many versions at a time as the machine has CPUs.
 """
 from __future__ import annotations
 
@@ -72,8 +72,9 @@ with open({map_file!r}, "w") as out:    # where each compiled function of the pa
             if not isinstance(value, CPUDispatcher) or value.__module__ != info.name:
                 continue
             for overload in value.overloads.values():
-                library = overload.library
-                for function in library._shared_module.functions:
+                library = overload.library      # compiled here if numba could not cache it
+                module = library._shared_module or library._get_module_for_linking()
+                for function in module.functions:
                     address = (0 if function.is_declaration
                                else library.get_pointer_to_function(function.name))
                     if address:
@@ -149,7 +150,7 @@ def namer(map_file: Path, package: str):
 
     def name(function: str) -> str:
         if not function.startswith("0x"):
-            return function.split(":")[-1]
+            return function
         address = int(function, 16)
         if address in functions:
             return functions[address]
@@ -221,15 +222,15 @@ def main() -> None:
                         help=f"comma-separated, of {', '.join(PATHS)}")
     args = parser.parse_args()
     paths = args.paths.split(",")
-    if not set(paths) <= set(PATHS):
-        parser.error(f"--paths {args.paths}: allowed {', '.join(PATHS)}")
+    if not set(paths) <= set(PATHS) or len(set(paths)) < len(paths):
+        parser.error(f"--paths {args.paths}: each at most once, of {', '.join(PATHS)}")
     if args.steps < 22:
         parser.error(f"--steps {args.steps}: at least 22 (the warm-up takes 21)")
-    seen = Counter()
-    labels = []
-    for ref in args.refs:
-        seen[package_name(ref)] += 1
-        labels.append((ref, f"_{seen[package_name(ref)]}" if args.refs.count(ref) > 1 else ""))
+    names = [package_name(ref) for ref in args.refs]
+    seen, labels = Counter(), []
+    for ref, name in zip(args.refs, names):      # one revision twice: an A/A test
+        seen[name] += 1
+        labels.append((ref, f"_{seen[name]}" if names.count(name) > 1 else ""))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         shim, cpu = build_shim(folder), valgrind_cpu()

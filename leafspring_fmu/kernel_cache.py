@@ -180,7 +180,10 @@ class KernelCache(FunctionCache):
             with contextlib.suppress(OSError):
                 self.flush()
             data = None
-        if data is None and self._carried is not None:
+        if data is not None:            # this code version was used: it stays longest
+            with contextlib.suppress(OSError):
+                os.utime(Path(self.cache_path) / f"{self._impl.filename_base}.nbi")
+        elif self._carried is not None:
             data = self._load_carried(sig, target_context)
         return data
 
@@ -209,18 +212,22 @@ class KernelCache(FunctionCache):
 
 
 def remove_old_versions(folder: Path, filename_base: str) -> None:
-    """Delete the files of other code versions of the kernel whose numba file name is
+    """Delete the entries of other code versions of the kernel whose numba file name is
     ``filename_base`` ("<module>.<kernel>-<line>-<digest>.py311") in ``folder`` beyond the
-    ``KEEP_VERSIONS`` most recently written (its own version stays)."""
+    ``KEEP_VERSIONS`` most recently used (written, or loaded: ``KernelCache``); its own
+    version stays. Only finished entries ("<stem>.nbi", "<stem>.<n>.nbc"), the index
+    first: another process's file being written (numba's "….tmp.<id>") is left alone."""
     kernel = filename_base.partition("-")[0]        # "<module>.<kernel>": no name has a "-"
     python_tag = re.search(r"\.py\d+\w*$", filename_base).group()
-    written = {index.name[:-len(".nbi")]: index.stat().st_mtime
-               for index in folder.glob(f"{glob.escape(kernel)}-*{python_tag}.nbi")}
-    others = sorted((stem for stem in written if stem != filename_base), key=written.get,
+    used = {index.name[:-len(".nbi")]: index.stat().st_mtime
+            for index in folder.glob(f"{glob.escape(kernel)}-*{python_tag}.nbi")}
+    others = sorted((stem for stem in used if stem != filename_base), key=used.get,
                     reverse=True)
     for stem in others[KEEP_VERSIONS - 1:]:
-        for path in folder.glob(f"{glob.escape(stem)}.*"):        # its index and data
-            path.unlink(missing_ok=True)
+        (folder / f"{stem}.nbi").unlink(missing_ok=True)
+        for data in folder.glob(f"{glob.escape(stem)}.*.nbc"):
+            if re.fullmatch(r"\d+", data.name[len(stem) + 1:-len(".nbc")]):
+                data.unlink(missing_ok=True)
 
 
 def portable_magic_tuple(codegen) -> tuple:
@@ -263,7 +270,8 @@ def _problem_once(message: str) -> None:
 def entry_files(folder: Path, python_tag: str = "") -> dict:
     """The cache entries under ``folder`` (a package's cache folder, or an FMU's
     resources/kernels): {kernel: [its index and data files, relative paths]}, a kernel
-    being numba's file stem with its Python tag ("assembly.assemble_system-391.py311");
+    being numba's file stem with its Python tag
+    ("assembly.assemble_system-391-3f09c2a1d4e5b678.py311");
     only those of ``python_tag`` ("py311") if given; {} if there is no folder."""
     entries = {}
     for path in sorted(Path(folder).rglob("*.nb[ic]")):

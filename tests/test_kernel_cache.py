@@ -93,23 +93,47 @@ def test_two_versions_of_a_package_used_in_turn_keep_their_entries(tmp_path):
         assert (again["value"], again["hits"], again["misses"]) == (value, 1, 0)
 
 
-def test_a_kernel_keeps_its_most_recently_written_code_versions(tmp_path):
-    """Every edit is a code version with files of its own; beyond KEEP_VERSIONS per
-    kernel the oldest go."""
-    cache = tmp_path / "cache"
-    factors = [1.0 + k for k in range(kernel_cache.KEEP_VERSIONS + 2)]
-    for k, factor in enumerate(factors):
-        make_package(tmp_path / f"v{k}", factor=factor)
+def test_a_kernel_keeps_its_most_recently_used_code_versions(tmp_path):
+    """Every edit is a code version with files of its own; beyond KEEP_VERSIONS per kernel
+    the least recently used go (a load counts as a use). The index files' times are set
+    apart by hand: a coarse file system would give two compiles the same second."""
+    cache, keep = tmp_path / "cache", kernel_cache.KEEP_VERSIONS
+    indexes = lambda: sorted((cache / "tinypkg").glob("kern.scaled-*.nbi"))   # noqa: E731
+    for k in range(keep):
+        make_package(tmp_path / f"v{k}", factor=1.0 + k)
         assert run_kernel(tmp_path / f"v{k}", cache)["misses"] == 1
-        time.sleep(0.05)                # distinct modification times of the index files
-    indexes = list((cache / "tinypkg").glob("kern.scaled-*.nbi"))
-    assert len(indexes) == kernel_cache.KEEP_VERSIONS
-    data = list((cache / "tinypkg").glob("kern.scaled-*.nbc"))
-    assert len(data) == kernel_cache.KEEP_VERSIONS              # one signature each
-    newest = run_kernel(tmp_path / f"v{len(factors) - 1}", cache)
-    assert (newest["value"], newest["hits"]) == (1.5 * factors[-1], 1)
-    oldest = run_kernel(tmp_path / "v0", cache)                 # removed: compiled again
-    assert (oldest["value"], oldest["hits"], oldest["misses"]) == (1.5, 0, 1)
+        for age, index in enumerate(sorted(indexes(), key=lambda f: f.stat().st_mtime)):
+            os.utime(index, (1000.0 + age, 1000.0 + age))      # oldest first, in the past
+    assert run_kernel(tmp_path / "v0", cache)["hits"] == 1     # the oldest, used again
+    make_package(tmp_path / "new", factor=10.0)
+    assert run_kernel(tmp_path / "new", cache)["misses"] == 1  # one version too many
+    assert len(indexes()) == keep
+    assert len(list((cache / "tinypkg").glob("kern.scaled-*.nbc"))) == keep
+    kept = run_kernel(tmp_path / "v0", cache)
+    assert (kept["value"], kept["hits"], kept["misses"]) == (1.5, 1, 0)
+    gone = run_kernel(tmp_path / "v1", cache)                  # the least recently used
+    assert (gone["value"], gone["hits"], gone["misses"]) == (3.0, 0, 1)
+
+
+def test_removing_old_versions_spares_other_kernels_and_files_being_written(tmp_path):
+    stems = [f"kern.scaled-7-{digest * 16}.py311" for digest in "abcd"]
+    files = {stem: [tmp_path / f"{stem}.nbi", tmp_path / f"{stem}.1.nbc"] for stem in stems}
+    others = [tmp_path / "kern.scaled_more-9-eeeeeeeeeeeeeeee.py311.nbi",   # a longer name
+              tmp_path / "kern.scaled-7-aaaaaaaaaaaaaaaa.py312.nbi",        # another Python
+              tmp_path / f"{stems[0]}.nbi.tmp.12345",                     # being written
+              tmp_path / f"{stems[0]}.2.nbc.tmp.12345"]
+    for age, stem in enumerate(stems):
+        for path in files[stem]:
+            path.write_bytes(b"x")
+            os.utime(path, (1000.0 + age, 1000.0 + age))
+    for path in others:
+        path.write_bytes(b"x")
+        os.utime(path, (900.0, 900.0))
+    kernel_cache.remove_old_versions(tmp_path, stems[-1])
+    removed = stems[:len(stems) - kernel_cache.KEEP_VERSIONS]
+    for stem in stems:
+        assert all(path.exists() != (stem in removed) for path in files[stem]), stem
+    assert all(path.exists() for path in others)
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage"])

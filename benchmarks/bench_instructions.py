@@ -51,10 +51,9 @@ void measure_start(void) { CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION
 void measure_stop(const char *name) { CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS_AT(name); }
 """
 CHILD = """
-import ctypes, importlib, pkgutil, sys
+import ctypes, sys
 sys.path[:0] = [{benchmarks!r}, {folder!r}]
-from numba.core.registry import CPUDispatcher
-from bench_versions import Version, readable
+from bench_versions import Version, compiled_libraries, readable
 shim = ctypes.CDLL({shim!r})
 version = Version({package!r}, {steps})
 for path in {paths!r}:
@@ -64,21 +63,13 @@ for path in {paths!r}:
     version.burst(path)
     shim.measure_stop(path.encode())
 with open({map_file!r}, "w") as out:    # where each compiled function of the package is
-    root = importlib.import_module({package!r})
-    for info in pkgutil.walk_packages(root.__path__, {package!r} + "."):
-        if info.name.endswith("__main__"):
-            continue
-        for value in vars(importlib.import_module(info.name)).values():
-            if not isinstance(value, CPUDispatcher) or value.__module__ != info.name:
-                continue
-            for overload in value.overloads.values():
-                library = overload.library      # compiled here if numba could not cache it
-                module = library._shared_module or library._get_module_for_linking()
-                for function in module.functions:
-                    address = (0 if function.is_declaration
-                               else library.get_pointer_to_function(function.name))
-                    if address:
-                        out.write(f"{{address:x}} {{readable(function.name)}}\\n")
+    for library in compiled_libraries({package!r}):   # loaded from the cache, or compiled here
+        module = library._shared_module or library._get_module_for_linking()
+        for function in module.functions:
+            address = (0 if function.is_declaration
+                       else library.get_pointer_to_function(function.name))
+            if address:
+                out.write(f"{{address:x}} {{readable(function.name)}}\\n")
 """
 CPU_PROBE = ("import llvmlite.binding as ll; print(ll.get_host_cpu_name()); "
              "print(ll.get_host_cpu_features().flatten())")

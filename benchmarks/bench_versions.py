@@ -122,29 +122,34 @@ def perf_map(packages) -> Path:
     "<package>.<module>.<function>", so the two versions stay apart). Libraries loaded
     from the kernel cache have no LLVM IR to name them by: ``--perf`` compiles into an
     empty cache."""
-    from numba.core.registry import CPUDispatcher
     functions = {}
     for package in packages:
-        root = importlib.import_module(package)
-        for info in pkgutil.walk_packages(root.__path__, package + "."):
-            if info.name.endswith("__main__"):
-                continue
-            module = importlib.import_module(info.name)
-            for value in vars(module).values():
-                if not isinstance(value, CPUDispatcher) or value.__module__ != info.name:
-                    continue
-                for overload in value.overloads.values():
-                    ir = overload.library.get_llvm_str()
-                    for symbol in re.findall(r'^define [^@]*@"?([^"( ]+)"?\(', ir, re.M):
-                        address = overload.library.get_pointer_to_function(symbol)
-                        if address:
-                            functions[address] = readable(symbol)
+        for library in compiled_libraries(package):
+            ir = library.get_llvm_str()
+            for symbol in re.findall(r'^define [^@]*@"?([^"( ]+)"?\(', ir, re.M):
+                address = library.get_pointer_to_function(symbol)
+                if address:
+                    functions[address] = readable(symbol)
     path = Path(f"/tmp/perf-{os.getpid()}.map")
     addresses = sorted(functions)
     with path.open("w") as out:
         for start, end in zip(addresses, addresses[1:] + [addresses[-1] + 65536]):
             out.write(f"{start:x} {min(end - start, 1 << 20):x} {functions[start]}\n")
     return path
+
+
+def compiled_libraries(package: str):
+    """numba's compiled libraries of every kernel of ``package`` (imported by name), one
+    per compiled signature."""
+    from numba.core.registry import CPUDispatcher
+    root = importlib.import_module(package)
+    for info in pkgutil.walk_packages(root.__path__, package + "."):
+        if info.name.endswith("__main__"):
+            continue
+        for value in vars(importlib.import_module(info.name)).values():
+            if isinstance(value, CPUDispatcher) and value.__module__ == info.name:
+                for overload in value.overloads.values():
+                    yield overload.library
 
 
 def readable(symbol: str) -> str:

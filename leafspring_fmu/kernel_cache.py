@@ -216,7 +216,7 @@ def remove_old_versions(folder: Path, filename_base: str) -> None:
     ``filename_base`` ("<module>.<kernel>-<line>-<digest>.py311") in ``folder`` beyond the
     ``KEEP_VERSIONS`` most recently used (written, or loaded: ``KernelCache``); its own
     version stays. Only finished entries ("<stem>.nbi", "<stem>.<n>.nbc"), the index
-    first: another process's file being written (numba's "….tmp.<id>") is left alone."""
+    first: another process's file being written ("<name>.tmp.<id>") is left alone."""
     kernel = filename_base.partition("-")[0]        # "<module>.<kernel>": no name has a "-"
     python_tag = re.search(r"\.py\d+\w*$", filename_base).group()
     used = {index.name[:-len(".nbi")]: index.stat().st_mtime
@@ -226,8 +226,7 @@ def remove_old_versions(folder: Path, filename_base: str) -> None:
     for stem in others[KEEP_VERSIONS - 1:]:
         (folder / f"{stem}.nbi").unlink(missing_ok=True)
         for data in folder.glob(f"{glob.escape(stem)}.*.nbc"):
-            if re.fullmatch(r"\d+", data.name[len(stem) + 1:-len(".nbc")]):
-                data.unlink(missing_ok=True)
+            data.unlink(missing_ok=True)
 
 
 def portable_magic_tuple(codegen) -> tuple:

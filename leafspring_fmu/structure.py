@@ -124,13 +124,11 @@ def make_system(structure, leaves, link, contacts, slider, clamp_arm,
 
 
 @kernel
-def _compiled_system(beta_d, leaves, link, contact, law, mu_s, mu_d, friction_code, slider,
-                     slider_mu_s, slider_mu_d, n, kl, ku, n_known, reach, clamp, bushings,
-                     pin_radius):
-    """A ``records.System`` made in compiled code (a kernel, so its compile is cached; the
-    proxy's own constructor would compile in every process)."""
-    return System(beta_d, leaves, link, contact, law, mu_s, mu_d, friction_code, slider,
-                  slider_mu_s, slider_mu_d, n, kl, ku, n_known, reach, clamp, bushings, pin_radius)
+def _compiled_system(*fields):
+    """A ``records.System`` of ``fields`` (``records.SYSTEM_FIELDS``, in order) made in
+    compiled code (a kernel, so its compile is cached; the proxy's own constructor would
+    compile in every process)."""
+    return System(*fields)
 
 
 def evaluation_dict(ev, with_slider: bool) -> dict:
